@@ -1,0 +1,51 @@
+cmake_minimum_required(VERSION 3.22)
+project(viewtour VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo)
+endif()
+set(CMAKE_CXX_FLAGS_RELWITHDEBINFO "-O2 -g1 -DNDEBUG")
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+endif()
+
+# Where the third-party meshes live (read-only, never copied into the repository).
+set(VIEWTOUR_SHARED_DATASETS "${CMAKE_SOURCE_DIR}/../shared/datasets" CACHE PATH
+    "Folder with the third-party meshes used by tests and benchmarks")
+get_filename_component(VIEWTOUR_SHARED_DATASETS "${VIEWTOUR_SHARED_DATASETS}" ABSOLUTE)
+
+find_package(Threads REQUIRED)
+find_package(PkgConfig REQUIRED)
+find_package(TBB REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(nlohmann_json REQUIRED)
+find_package(HDF5 REQUIRED COMPONENTS C)
+find_package(OpenSSL REQUIRED)
+find_package(yaml-cpp REQUIRED)
+find_package(embree 3 REQUIRED)
+find_package(GTest REQUIRED)
+
+enable_testing()
+include(GoogleTest)
+
+# Every executable lands in build/bin so stages find each other and the runner finds them.
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+
+add_subdirectory(common)
+file(GLOB stage_dirs RELATIVE ${CMAKE_SOURCE_DIR}/stages ${CMAKE_SOURCE_DIR}/stages/*)
+list(SORT stage_dirs)
+foreach(dir ${stage_dirs})
+  if(EXISTS ${CMAKE_SOURCE_DIR}/stages/${dir}/CMakeLists.txt)
+    add_subdirectory(stages/${dir})
+  endif()
+endforeach()
+if(EXISTS ${CMAKE_SOURCE_DIR}/tools/CMakeLists.txt)
+  add_subdirectory(tools)
+endif()
+if(EXISTS ${CMAKE_SOURCE_DIR}/tests/CMakeLists.txt)
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,60 @@
+// A compact wrapper of an Embree 3 triangle scene (after libigl's EmbreeIntersector): occlusion
+// of segments, first hits, point-to-mesh distance and an inside test. Coordinates are the local
+// (re-centred) frame of surface.h5, so Embree's single precision is enough. Thread-safe: every
+// query may be called from TBB workers concurrently.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include <Eigen/Core>
+
+namespace viewtour {
+
+class RayScene {
+ public:
+  // vertices: V by 3 (flat), faces: F by 3 (flat).
+  RayScene(const std::vector<double>& vertices, const std::vector<uint32_t>& faces);
+  ~RayScene();
+  RayScene(const RayScene&) = delete;
+  RayScene& operator=(const RayScene&) = delete;
+
+  // True iff some triangle meets origin + t*dir for t in [tnear, tfar] (dir need not be unit).
+  bool Occluded(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, double tnear,
+                double tfar) const;
+  // True iff the segment a -> b (shortened by `skip_start` and `skip_end` metres) is blocked.
+  bool SegmentBlocked(const Eigen::Vector3d& a, const Eigen::Vector3d& b, double skip_start = 0,
+                      double skip_end = 0) const;
+
+  struct Hit {
+    double t = 0;
+    uint32_t face = 0;
+    Eigen::Vector3d normal{0, 0, 0};  // geometric normal, not normalised
+  };
+  // First hit along origin + t*dir, t in [tnear, tfar].
+  bool Intersect(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, double tnear,
+                 double tfar, Hit* hit) const;
+
+  // Distance from p to the nearest triangle, or `max_radius` when none is closer.
+  double Distance(const Eigen::Vector3d& p, double max_radius) const;
+
+  // Crossings of the ray origin + t*dir (t > 0) with the mesh, counting every triangle once.
+  int CountCrossings(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir) const;
+  // True iff p is inside a closed part: an odd number of crossings along each of three
+  // fixed directions (a majority vote protects against rays grazing edges).
+  bool Inside(const Eigen::Vector3d& p) const;
+
+  size_t num_faces() const { return faces_.size() / 3; }
+
+ private:
+  std::vector<float> vertices_;
+  std::vector<uint32_t> faces_;
+  void* device_ = nullptr;  // RTCDevice
+  void* scene_ = nullptr;   // RTCScene
+};
+
+// Closest point on triangle (a, b, c) to p (Ericson, Real-Time Collision Detection §5.1.5).
+Eigen::Vector3d ClosestPointOnTriangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
+                                       const Eigen::Vector3d& b, const Eigen::Vector3d& c);
+
+}  // namespace viewtour

@@ -5,12 +5,20 @@
 #include <iostream>
 #include <memory>
 
+#include <sys/resource.h>
+
 #include <tbb/global_control.h>
 
 #include "common/error.h"
 #include "common/log.h"
 
 namespace viewtour {
+
+double PeakMemoryMb() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return usage.ru_maxrss / 1024.0;  // ru_maxrss is in KiB on Linux
+}
 
 void AddCommonOptions(Options& options) {
   options.AddInt("threads", 0, 0, 4096, "worker threads (0 = all cores)", false);
@@ -66,7 +74,7 @@ int StageMain(int argc, char** argv, const StageInfo& info, Options& options,
     run(options);
     double seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    spdlog::info("done in {:.2f} s", seconds);
+    spdlog::info("done in {:.2f} s, peak memory {:.1f} MB", seconds, PeakMemoryMb());
     return kExitOk;
   } catch (const Error& e) {
     std::fprintf(stderr, "%s: error: %s\n", info.name.c_str(), e.what());

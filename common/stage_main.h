@@ -19,6 +19,9 @@ struct StageInfo {
 // "viewtour-surface 0.1.0": the producer attribute of artifacts.
 inline std::string Producer(const StageInfo& info) { return info.name + " " + info.version; }
 
+// Peak resident memory of this process so far, in MB (getrusage).
+double PeakMemoryMb();
+
 // Adds --threads and --log_level to `options` (every executable takes them).
 void AddCommonOptions(Options& options);
 

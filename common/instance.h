@@ -58,6 +58,12 @@ struct Instance {
   // Samples excluded because dropped viewpoints pushed them below kappa (for the report).
   std::vector<uint32_t> lost_samples;
 
+  // Extension: n, 1 if a kept viewpoint can lie on a tour through the start (it is in the start's
+  // strongly connected component and, unless it forms a 2-cycle with the start, has an in- and an
+  // out-neighbour that differ). Solvers select only usable viewpoints.
+  std::vector<uint8_t> usable;
+  std::vector<uint32_t> mandatory_list;  // the viewpoints of T, ascending (0 first)
+
   uint32_t num_poses() const { return num_viewpoints * num_directions; }
   // Energy of edge (i, j), or +infinity when the graph has no such edge. O(log deg).
   double EdgeEnergy(uint32_t i, uint32_t j) const;
@@ -94,6 +100,13 @@ struct Evaluation {
 
 // Feasibility (SPEC §2.5) with the list of violations, and E, C, P, F.
 Evaluation Evaluate(const Instance& instance, const Solution& solution);
+
+// Extension: why the instance has no feasible solution (a mandatory viewpoint dropped or not
+// usable, a constrained sample with fewer than kappa poses at usable viewpoints), one line each,
+// naming the viewpoint or sample; empty when no such reason is found.
+std::vector<std::string> InfeasibilityReasons(const Instance& instance);
+// Throws InputError "<what>: instance is infeasible: <reasons>" when there is any.
+void CheckInstanceFeasible(const Instance& instance, const std::string& what);
 
 // F from the three raw figures with the instance's normalizers and weights.
 double Fitness(const Instance& instance, double energy_j, double coverage, double photos);

@@ -1,0 +1,423 @@
+#include "stages/viewpoints/viewpoints.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <numeric>
+#include <unordered_map>
+
+#include <Eigen/Core>
+#include <spdlog/spdlog.h>
+#include <tbb/parallel_for.h>
+
+#include "common/artifact.h"
+#include "common/error.h"
+#include "common/ray_scene.h"
+
+namespace viewtour {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kDeg = kPi / 180.0;
+constexpr double kEpsilonM = 0.01;  // ray start offset off the surface, as in SPEC §2.3
+
+uint64_t SplitMix64(uint64_t x) {
+  x += 0x9E3779B97F4A7C15ull;
+  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
+  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
+  return x ^ (x >> 31);
+}
+
+std::array<double, 3> ParsePoint(const nlohmann::json& j, const std::string& what) {
+  if (!j.is_array() || j.size() != 3 || !j[0].is_number() || !j[1].is_number() ||
+      !j[2].is_number()) {
+    throw UsageError(what + ": expected [x, y, z] (three numbers), got " + j.dump());
+  }
+  return {j[0].get<double>(), j[1].get<double>(), j[2].get<double>()};
+}
+
+// Spatial hash of accepted points for the spacing test.
+class PointHash {
+ public:
+  explicit PointHash(double cell) : cell_(cell) {}
+  bool AnyWithin(const Eigen::Vector3d& p, double radius) const {
+    auto key = Key(p);
+    double r2 = radius * radius;
+    for (int dx = -1; dx <= 1; ++dx)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dz = -1; dz <= 1; ++dz) {
+          auto it = cells_.find(Pack(key[0] + dx, key[1] + dy, key[2] + dz));
+          if (it == cells_.end()) continue;
+          for (const auto& q : it->second)
+            if ((q - p).squaredNorm() < r2) return true;
+        }
+    return false;
+  }
+  void Insert(const Eigen::Vector3d& p) {
+    auto key = Key(p);
+    cells_[Pack(key[0], key[1], key[2])].push_back(p);
+  }
+
+ private:
+  std::array<int64_t, 3> Key(const Eigen::Vector3d& p) const {
+    return {int64_t(std::floor(p.x() / cell_)), int64_t(std::floor(p.y() / cell_)),
+            int64_t(std::floor(p.z() / cell_))};
+  }
+  static uint64_t Pack(int64_t x, int64_t y, int64_t z) {
+    return (uint64_t(x & 0x1FFFFF) << 42) | (uint64_t(y & 0x1FFFFF) << 21) | uint64_t(z & 0x1FFFFF);
+  }
+  double cell_;
+  std::unordered_map<uint64_t, std::vector<Eigen::Vector3d>> cells_;
+};
+
+struct Candidate {
+  Eigen::Vector3d position;
+  uint64_t slot;      // sample · (1 + orbit_layers) + layer: the deterministic identity
+  uint64_t priority;  // hash of slot: a fixed pseudo-random thinning order
+};
+
+// Dart throwing in priority order; `inside` is evaluated lazily, only for points that would
+// be accepted. Returns the indices (into cands) kept.
+std::vector<size_t> Thin(const std::vector<Candidate>& cands, const std::vector<size_t>& order,
+                         double spacing, std::vector<int8_t>* inside_cache,
+                         const RayScene& scene) {
+  PointHash hash(std::max(spacing, 1e-3));
+  std::vector<size_t> kept;
+  for (size_t idx : order) {
+    const Eigen::Vector3d& p = cands[idx].position;
+    if (spacing > 0 && hash.AnyWithin(p, spacing)) continue;
+    int8_t& in = (*inside_cache)[idx];
+    if (in < 0) in = scene.Inside(p) ? 1 : 0;
+    if (in) continue;
+    hash.Insert(p);
+    kept.push_back(idx);
+  }
+  return kept;
+}
+
+}  // namespace
+
+double ViewpointsOptions::StandoffM() const {
+  // GSD [m/px] = d · sw / (f · N_w)  =>  d = GSD · f · N_w / sw.
+  return target_gsd_cm / 100.0 * camera.focal_mm * double(camera.image_width) /
+         camera.sensor_width_mm;
+}
+
+void ViewpointsOptions::Check() const {
+  if (!(camera.sensor_width_mm > 0) || !(camera.sensor_height_mm > 0) || !(camera.focal_mm > 0))
+    throw UsageError("camera: sensor_width_mm, sensor_height_mm and focal_mm must be > 0");
+  if (camera.image_width < 1 || camera.image_height < 1)
+    throw UsageError("camera: image_width and image_height must be >= 1 px");
+  if (!(target_gsd_cm > 0)) throw UsageError("--target_gsd_cm: must be > 0");
+  if (!(max_altitude > min_altitude)) {
+    throw UsageError("--max_altitude: " + std::to_string(max_altitude) +
+                     " must be above --min_altitude " + std::to_string(min_altitude));
+  }
+  if (pitch_deg.empty()) throw UsageError("--pitch_deg: expected at least one pitch");
+  for (double p : pitch_deg)
+    if (p < -90 || p > 90) throw UsageError("--pitch_deg: " + std::to_string(p) + " is outside [-90, 90]");
+  if (yaw_count < 1) throw UsageError("--yaw_count: expected >= 1");
+  long long a = (long long)pitch_deg.size() * yaw_count;
+  if (a > 64) {
+    throw UsageError("--pitch_deg/--yaw_count: " + std::to_string(pitch_deg.size()) +
+                     " pitches x " + std::to_string(yaw_count) + " yaws = " + std::to_string(a) +
+                     " directions, expected at most 64");
+  }
+  if (!(start.is_string() && start.get<std::string>() == "auto")) ParsePoint(start, "--start");
+  if (!mandatory.is_array()) throw UsageError("--mandatory: expected [[x, y, z], ...]");
+  for (const auto& p : mandatory) ParsePoint(p, "--mandatory");
+  if (max_viewpoints < 1 + (long long)mandatory.size())
+    throw UsageError("--max_viewpoints: must leave room for the start and the mandatory points");
+  double d = StandoffM();
+  if (!(d > 0) || !std::isfinite(d)) throw UsageError("camera: the standoff distance is not positive");
+}
+
+void DeclareViewpointsOptions(Options& o) {
+  o.AddInput("surface", "surface.h5 from viewtour-surface");
+  o.AddOutput("viewpoints.h5 to write");
+  o.AddDouble("sensor_width_mm", 13.2, 0.1, 200, "camera sensor width, mm");
+  o.AddDouble("sensor_height_mm", 8.8, 0.1, 200, "camera sensor height, mm");
+  o.AddDouble("focal_mm", 8.8, 0.1, 2000, "lens focal length, mm");
+  o.AddInt("image_width", 5472, 1, 1000000, "image width, px");
+  o.AddInt("image_height", 3648, 1, 1000000, "image height, px");
+  o.AddDouble("target_gsd_cm", 1.0, 0.01, 1000,
+              "target ground sample distance, cm/px; sets the standoff distance d_view");
+  o.AddDouble("viewpoint_spacing", 12.0, 0, 10000,
+              "minimum distance between generated candidate viewpoints, m");
+  o.AddInt("orbit_layers", 1, 0, 4,
+           "extra raised candidate layers in front of facades (elevation steps of "
+           "orbit_layer_step_deg)");
+  o.AddDouble("orbit_layer_step_deg", 30, 5, 85, "elevation step between orbit layers, degrees");
+  o.AddDouble("safety_distance", 5.0, 0, 1000, "minimum clearance of a viewpoint to the mesh, m");
+  o.AddDouble("min_altitude", 5.0, -10000, 100000, "lowest viewpoint height above ground, m");
+  o.AddDouble("max_altitude", 120.0, -10000, 100000, "highest viewpoint height above ground, m");
+  o.AddInt("max_viewpoints", 20000, 1, 100000000,
+           "cap on the number of viewpoints (even spatial thinning)");
+  o.AddJson("start", "auto", "start/home: auto (ground-level corner at takeoff_height) or [x,y,z]");
+  o.AddDouble("takeoff_height", 10.0, 0, 10000, "height of start: auto above the ground, m");
+  o.AddJson("mandatory", nlohmann::json::array(), "user viewpoints [[x,y,z],...] in the local frame");
+  o.AddDoubleList("pitch_deg", {-10, -45, -80}, -90, 90, "camera pitches, degrees (negative is down)");
+  o.AddInt("yaw_count", 8, 1, 64, "evenly spaced yaws per pitch (yaw 0 = +X, counter-clockwise)");
+}
+
+ViewpointsOptions ViewpointsOptionsFrom(const Options& o) {
+  ViewpointsOptions v;
+  v.camera.sensor_width_mm = o.GetDouble("sensor_width_mm");
+  v.camera.sensor_height_mm = o.GetDouble("sensor_height_mm");
+  v.camera.focal_mm = o.GetDouble("focal_mm");
+  v.camera.image_width = o.GetInt("image_width");
+  v.camera.image_height = o.GetInt("image_height");
+  v.target_gsd_cm = o.GetDouble("target_gsd_cm");
+  v.viewpoint_spacing = o.GetDouble("viewpoint_spacing");
+  v.orbit_layers = int(o.GetInt("orbit_layers"));
+  v.orbit_layer_step_deg = o.GetDouble("orbit_layer_step_deg");
+  v.safety_distance = o.GetDouble("safety_distance");
+  v.min_altitude = o.GetDouble("min_altitude");
+  v.max_altitude = o.GetDouble("max_altitude");
+  v.max_viewpoints = o.GetInt("max_viewpoints");
+  v.start = o.Get("start");
+  v.takeoff_height = o.GetDouble("takeoff_height");
+  v.mandatory = o.Get("mandatory");
+  v.pitch_deg = o.GetDoubleList("pitch_deg");
+  v.yaw_count = o.GetInt("yaw_count");
+  v.Check();
+  return v;
+}
+
+void MakeDirections(const std::vector<double>& pitch_deg, long long yaw_count,
+                    ViewpointsData* out) {
+  out->directions.clear(), out->yaw_deg.clear(), out->pitch_deg.clear();
+  for (double p : pitch_deg) {
+    for (long long j = 0; j < yaw_count; ++j) {
+      double y = 360.0 * double(j) / double(yaw_count);
+      double pr = p * kDeg, yr = y * kDeg;
+      out->directions.push_back(float(std::cos(pr) * std::cos(yr)));
+      out->directions.push_back(float(std::cos(pr) * std::sin(yr)));
+      out->directions.push_back(float(std::sin(pr)));
+      out->yaw_deg.push_back(float(y));
+      out->pitch_deg.push_back(float(p));
+    }
+  }
+}
+
+GroundModel::GroundModel(const SurfaceData& s, double cell_m) : cell_m_(cell_m) {
+  size_t nf = s.num_faces();
+  std::vector<uint8_t> use(s.num_vertices(), 0);
+  if (s.face_ground.size() == nf) {
+    for (size_t f = 0; f < nf; ++f)
+      if (s.face_ground[f])
+        for (int c = 0; c < 3; ++c) use[s.faces[3 * f + c]] = 1;
+  }
+  from_ground_faces_ = std::any_of(use.begin(), use.end(), [](uint8_t u) { return u != 0; });
+  if (!from_ground_faces_) std::fill(use.begin(), use.end(), 1);
+  double xmin = 1e300, ymin = 1e300, xmax = -1e300, ymax = -1e300;
+  global_min_z_ = 1e300;
+  for (size_t i = 0; i < use.size(); ++i) {
+    if (!use[i]) continue;
+    xmin = std::min(xmin, s.vertices[3 * i]), xmax = std::max(xmax, s.vertices[3 * i]);
+    ymin = std::min(ymin, s.vertices[3 * i + 1]), ymax = std::max(ymax, s.vertices[3 * i + 1]);
+    global_min_z_ = std::min(global_min_z_, s.vertices[3 * i + 2]);
+  }
+  if (global_min_z_ > 1e299) {  // no vertices at all
+    global_min_z_ = 0, x0_ = 0, y0_ = 0, nx_ = ny_ = 1;
+    cell_min_z_.assign(1, std::numeric_limits<double>::infinity());
+    return;
+  }
+  // Keep the grid small on huge extents.
+  cell_m_ = std::max(cell_m_, std::max(xmax - xmin, ymax - ymin) / 2000.0);
+  x0_ = xmin, y0_ = ymin;
+  nx_ = int((xmax - xmin) / cell_m_) + 1, ny_ = int((ymax - ymin) / cell_m_) + 1;
+  cell_min_z_.assign(size_t(nx_) * ny_, std::numeric_limits<double>::infinity());
+  for (size_t i = 0; i < use.size(); ++i) {
+    if (!use[i]) continue;
+    int cx = std::min(nx_ - 1, int((s.vertices[3 * i] - x0_) / cell_m_));
+    int cy = std::min(ny_ - 1, int((s.vertices[3 * i + 1] - y0_) / cell_m_));
+    double& z = cell_min_z_[size_t(cy) * nx_ + cx];
+    z = std::min(z, s.vertices[3 * i + 2]);
+  }
+}
+
+double GroundModel::At(double x, double y) const {
+  int cx = int(std::floor((x - x0_) / cell_m_)), cy = int(std::floor((y - y0_) / cell_m_));
+  cx = std::clamp(cx, 0, nx_ - 1), cy = std::clamp(cy, 0, ny_ - 1);
+  double best = std::numeric_limits<double>::infinity();
+  int max_ring = std::max(nx_, ny_);
+  for (int r = 0; r <= max_ring; ++r) {
+    for (int dy = -r; dy <= r; ++dy) {
+      for (int dx = -r; dx <= r; ++dx) {
+        if (std::max(std::abs(dx), std::abs(dy)) != r) continue;
+        int gx = cx + dx, gy = cy + dy;
+        if (gx < 0 || gy < 0 || gx >= nx_ || gy >= ny_) continue;
+        best = std::min(best, cell_min_z_[size_t(gy) * nx_ + gx]);
+      }
+    }
+    // The lowest point within two rings (about 2.5 cells) is the local ground.
+    if (r >= 2 && std::isfinite(best)) return best;
+  }
+  return std::isfinite(best) ? best : global_min_z_;
+}
+
+ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& surface) {
+  opt.Check();
+  const double d_view = opt.StandoffM();
+  const double safety = opt.safety_distance;
+  RayScene scene(surface.vertices, surface.faces);
+  GroundModel ground(surface);
+  const size_t m = surface.num_samples();
+  const bool tagged = surface.face_ground.size() == surface.num_faces() &&
+                      std::any_of(surface.face_ground.begin(), surface.face_ground.end(),
+                                  [](uint8_t g) { return g != 0; });
+  auto clearance_ok = [&](const Eigen::Vector3d& p) {
+    return safety <= 0 || scene.Distance(p, safety) >= safety;
+  };
+
+  // 1. One candidate slot per (sample, layer); layer 0 along the normal, layers j >= 1 raised
+  //    by j · step in elevation (façade samples only).
+  const int layers = 1 + opt.orbit_layers;
+  std::vector<uint8_t> valid(m * layers, 0);
+  std::vector<Eigen::Vector3d> pos(m * layers);
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, m, 256), [&](const tbb::blocked_range<size_t>& r) {
+    for (size_t l = r.begin(); l != r.end(); ++l) {
+      if (tagged && surface.face_ground[surface.sample_face[l]]) continue;
+      Eigen::Vector3d w(surface.points[3 * l], surface.points[3 * l + 1], surface.points[3 * l + 2]);
+      Eigen::Vector3d n(surface.normals[3 * l], surface.normals[3 * l + 1], surface.normals[3 * l + 2]);
+      if (n.norm() < 0.5) continue;
+      n.normalize();
+      Eigen::Vector3d nh(n.x(), n.y(), 0);
+      bool facade = std::abs(n.z()) < 0.5 && nh.norm() > 1e-6;
+      if (facade) nh.normalize();
+      for (int j = 0; j < layers; ++j) {
+        if (j > 0 && !facade) break;
+        Eigen::Vector3d dir = n;
+        if (j > 0) {
+          double phi = std::min(85.0, j * opt.orbit_layer_step_deg) * kDeg;
+          dir = std::cos(phi) * nh + std::sin(phi) * Eigen::Vector3d::UnitZ();
+        }
+        // Pull the standoff in when something (the opposite side of a street) is in the way.
+        double s = d_view;
+        RayScene::Hit hit;
+        Eigen::Vector3d o = w + kEpsilonM * n;
+        if (scene.Intersect(o, dir, 0, d_view + 2 * safety, &hit)) {
+          s = std::min(d_view, std::max(hit.t / 2, hit.t - 2 * safety));
+        }
+        if (s < std::max(safety, 1e-3)) continue;
+        Eigen::Vector3d c = w + s * dir;
+        double g = ground.At(c.x(), c.y());
+        c.z() = std::clamp(c.z(), g + opt.min_altitude, g + opt.max_altitude);
+        if (!clearance_ok(c)) continue;
+        pos[l * layers + j] = c;
+        valid[l * layers + j] = 1;
+      }
+    }
+  });
+  std::vector<Candidate> cands;
+  for (size_t i = 0; i < valid.size(); ++i) {
+    if (valid[i]) cands.push_back({pos[i], uint64_t(i), SplitMix64(uint64_t(i))});
+  }
+  std::vector<size_t> order(cands.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::sort(order.begin(), order.end(), [&](size_t a, size_t b) {
+    return cands[a].priority != cands[b].priority ? cands[a].priority < cands[b].priority
+                                                  : cands[a].slot < cands[b].slot;
+  });
+
+  // 2. Start and mandatory points.
+  ViewpointsData out;
+  out.camera = opt.camera;
+  MakeDirections(opt.pitch_deg, opt.yaw_count, &out);
+  auto push = [&](const Eigen::Vector3d& p) {
+    out.positions.insert(out.positions.end(), {p.x(), p.y(), p.z()});
+  };
+  Eigen::Vector3d start;
+  if (opt.start.is_string()) {
+    double xmin = 0, ymin = 0;
+    if (surface.num_vertices() > 0) {
+      xmin = ymin = 1e300;
+      for (size_t i = 0; i < surface.num_vertices(); ++i) {
+        xmin = std::min(xmin, surface.vertices[3 * i]);
+        ymin = std::min(ymin, surface.vertices[3 * i + 1]);
+      }
+    }
+    // The bbox corner moved outwards (diagonally) until it is clear of the mesh.
+    Eigen::Vector3d step(-std::max(safety, 1.0) / std::sqrt(2.0), -std::max(safety, 1.0) / std::sqrt(2.0), 0);
+    Eigen::Vector3d p(xmin, ymin, 0);
+    bool found = false;
+    for (int i = 1; i <= 100 && !found; ++i) {
+      p = Eigen::Vector3d(xmin, ymin, 0) + double(i) * step;
+      p.z() = ground.At(p.x(), p.y()) + opt.takeoff_height;
+      found = clearance_ok(p) && !scene.Inside(p);
+    }
+    if (!found) throw Error("start: auto: found no clear point near the scene's corner; give --start [x,y,z]");
+    start = p;
+  } else {
+    auto s = ParsePoint(opt.start, "--start");
+    start = Eigen::Vector3d(s[0], s[1], s[2]);
+    if (scene.Inside(start)) throw UsageError("--start: " + opt.start.dump() + " is inside the mesh");
+    if (!clearance_ok(start)) {
+      spdlog::warn("--start {} is closer than safety_distance {} m to the mesh", opt.start.dump(), safety);
+    }
+  }
+  push(start);
+  out.mandatory.push_back(0);
+  for (const auto& mj : opt.mandatory) {
+    auto q = ParsePoint(mj, "--mandatory");
+    Eigen::Vector3d p(q[0], q[1], q[2]);
+    if (scene.Inside(p)) throw UsageError("--mandatory: " + mj.dump() + " is inside the mesh");
+    double d = scene.Distance(p, safety);
+    if (d < safety) {
+      throw UsageError("--mandatory: " + mj.dump() + " is " + std::to_string(d) +
+                       " m from the mesh, expected at least safety_distance " + std::to_string(safety));
+    }
+    out.mandatory.push_back(uint32_t(out.num_viewpoints()));
+    push(p);
+  }
+
+  // 3. Thin to the spacing; widen it until the cap holds (even thinning, no truncation).
+  std::vector<int8_t> inside_cache(cands.size(), -1);
+  size_t room = size_t(opt.max_viewpoints) - out.num_viewpoints();
+  double spacing = opt.viewpoint_spacing;
+  std::vector<size_t> kept = Thin(cands, order, spacing, &inside_cache, scene);
+  int widenings = 0;
+  while (kept.size() > room) {
+    double factor = std::max(1.02, std::sqrt(double(kept.size()) / double(room)) * 1.01);
+    spacing = std::max(spacing * factor, 0.1);
+    kept = Thin(cands, kept, spacing, &inside_cache, scene);  // kept keeps priority order
+    ++widenings;
+  }
+  std::sort(kept.begin(), kept.end());  // by slot: deterministic, sample order
+  for (size_t idx : kept) push(cands[idx].position);
+
+  out.stats["d_view_m"] = d_view;
+  out.stats["safety_distance"] = safety;
+  out.stats["min_altitude"] = opt.min_altitude;
+  out.stats["max_altitude"] = opt.max_altitude;
+  out.stats["num_candidates_clear"] = double(cands.size());
+  out.stats["num_viewpoints"] = double(out.num_viewpoints());
+  out.stats["viewpoint_spacing_used"] = spacing;
+  out.stats["spacing_widenings"] = widenings;
+  out.stats["ground_from_faces"] = ground.from_ground_faces() ? 1 : 0;
+  out.stats["start_x"] = start.x(), out.stats["start_y"] = start.y(), out.stats["start_z"] = start.z();
+  return out;
+}
+
+void RunViewpointsStage(const Options& options, const std::string& producer) {
+  ViewpointsOptions opt = ViewpointsOptionsFrom(options);
+  std::string surface_path = options.GetString("surface");
+  std::string output = options.GetString("output");
+  auto t0 = std::chrono::steady_clock::now();
+  SurfaceData surface = ReadSurface(surface_path);
+  ViewpointsData data = RunViewpoints(opt, surface);
+  double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  data.stats["seconds"] = RecordedSeconds(seconds);
+  ArtifactHeader header;
+  header.producer = producer;
+  header.params = options.OutputParams();
+  header.inputs = nlohmann::json::array({InputEntry("surface", surface_path)});
+  WriteViewpoints(output, header, data);
+  spdlog::info("{} viewpoints ({} clear candidates, spacing {:.2f} m, d_view {:.2f} m), {} directions -> {}",
+               data.num_viewpoints(), data.stats["num_candidates_clear"], data.stats["viewpoint_spacing_used"],
+               data.stats["d_view_m"], data.num_directions(), output);
+}
+
+}  // namespace viewtour

@@ -150,6 +150,36 @@ double RayScene::Distance(const Eigen::Vector3d& p, double max_radius) const {
   return q.best;
 }
 
+namespace {
+struct FaceVisitQuery {
+  const std::function<bool(uint32_t)>* visit;
+  bool stopped;
+};
+
+bool FaceVisitCallback(RTCPointQueryFunctionArguments* args) {
+  auto* q = static_cast<FaceVisitQuery*>(args->userPtr);
+  if (q->stopped) return false;
+  if ((*q->visit)(args->primID)) {
+    q->stopped = true;
+    args->query->radius = 0;  // shrink the query so traversal ends quickly
+    return true;
+  }
+  return false;
+}
+}  // namespace
+
+void RayScene::ForEachFaceNear(const Eigen::Vector3d& centre, double radius,
+                               const std::function<bool(uint32_t face)>& visit) const {
+  if (faces_.empty()) return;
+  FaceVisitQuery q{&visit, false};
+  RTCPointQuery query;
+  query.x = float(centre.x()), query.y = float(centre.y()), query.z = float(centre.z());
+  query.radius = float(radius), query.time = 0;
+  RTCPointQueryContext context;
+  rtcInitPointQueryContext(&context);
+  rtcPointQuery(static_cast<RTCScene>(scene_), &query, &context, FaceVisitCallback, &q);
+}
+
 int RayScene::CountCrossings(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir) const {
   int count = 0;
   double t0 = 0;

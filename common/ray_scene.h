@@ -5,6 +5,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <vector>
 
 #include <Eigen/Core>
@@ -37,6 +38,12 @@ class RayScene {
 
   // Distance from p to the nearest triangle, or `max_radius` when none is closer.
   double Distance(const Eigen::Vector3d& p, double max_radius) const;
+
+  // Calls visit(face) for every triangle whose bounds meet the sphere (centre, radius), in
+  // Embree's traversal order; visit returns true to stop early. Lets a caller run its own exact
+  // geometric test (the graph stage's segment clearance) on the few triangles nearby.
+  void ForEachFaceNear(const Eigen::Vector3d& centre, double radius,
+                       const std::function<bool(uint32_t face)>& visit) const;
 
   // Crossings of the ray origin + t*dir (t > 0) with the mesh, counting every triangle once.
   int CountCrossings(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir) const;

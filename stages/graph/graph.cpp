@@ -1,0 +1,661 @@
+#include "stages/graph/graph.h"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <queue>
+
+#include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+
+#include "common/error.h"
+#include "common/log.h"
+#include "stages/graph/clearance.h"
+
+namespace viewtour {
+
+// --- options ----------------------------------------------------------------------------------
+
+void GraphOptions::Check() const {
+  auto finite = [](double v) { return std::isfinite(v); };
+  if (adjacency_radius && !(finite(*adjacency_radius) && *adjacency_radius > 0)) {
+    throw UsageError("--adjacency_radius: " + std::to_string(*adjacency_radius) +
+                     " is not a positive radius, expected metres > 0 or auto");
+  }
+  if (path_closure_radius && !(finite(*path_closure_radius) && *path_closure_radius >= 0)) {
+    throw UsageError("--path_closure_radius: " + std::to_string(*path_closure_radius) +
+                     " is negative, expected metres >= 0 (0 = strict adjacency) or auto");
+  }
+  if (!(finite(clearance) && clearance >= 0)) {
+    throw UsageError("--clearance: " + std::to_string(clearance) +
+                     " is negative, expected metres >= 0");
+  }
+  if (start_links < 0) throw UsageError("--start_links: expected a count >= 0");
+  if (!(closure_max_detour >= 1)) {
+    throw UsageError("--closure_max_detour: expected a factor >= 1");
+  }
+  if (energy_model != "measured" && energy_model != "zeng") {
+    throw UsageError("--energy_model: '" + energy_model + "', expected measured or zeng");
+  }
+  for (double c : {measured.c_h_j_per_m, measured.c_up_j_per_m, measured.c_down_j_per_m}) {
+    if (!(finite(c) && c >= 0)) throw UsageError("--c_*_j_per_m: expected joules per metre >= 0");
+  }
+  if (energy_model == "zeng") {
+    const ZengAirframe& z = zeng;
+    for (double v : {z.weight_n, z.air_density, z.rotor_radius_m, z.disc_area_m2, z.omega_rad_s,
+                     z.tip_speed_m_s, z.solidity, z.cruise_speed_m_s, z.climb_speed_m_s,
+                     z.descent_speed_m_s}) {
+      if (!(finite(v) && v > 0)) {
+        throw UsageError("--zeng_*: airframe parameters and speeds must be > 0");
+      }
+    }
+  }
+}
+
+EnergyCoefficients GraphOptions::Coefficients() const {
+  return energy_model == "zeng" ? ZengCoefficients(zeng) : measured;
+}
+
+void DeclareGraphOptions(Options& o) {
+  o.AddInput("surface", "surface.h5 (the mesh the segments are tested against)");
+  o.AddInput("viewpoints", "viewpoints.h5 made from the same surface.h5");
+  o.AddOutput("graph.h5 to write");
+  o.AddJson("adjacency_radius", "auto",
+            "edge radius in metres, or auto = 2.5 x the median nearest-neighbour spacing");
+  o.AddDouble("clearance", 3.0, 0.0, std::nullopt,
+              "metres every edge's straight segment keeps from the mesh");
+  o.AddInt("start_links", 4, 0, 100000,
+           "nearest collision-free viewpoints linked to the start at any distance");
+  o.AddJson("path_closure_radius", "auto",
+            "metres; pairs within it that are not adjacent get their cheapest path as an edge; "
+            "auto = 2 x adjacency_radius, 0 = strict adjacency");
+  o.AddDouble("closure_max_detour", 2.0, 1.0, 1000.0,
+              "a closure edge is kept if its path costs at most this factor x the straight "
+              "line's energy");
+  o.AddString("energy_model", "measured", {"measured", "zeng"},
+              "measured: the c_*_j_per_m figures; zeng: figures from the zeng_* airframe");
+  o.AddDouble("c_h_j_per_m", 20, 0.0, std::nullopt, "J per metre flown (energy_model measured)");
+  o.AddDouble("c_up_j_per_m", 119, 0.0, std::nullopt,
+              "J per metre climbed (energy_model measured)");
+  o.AddDouble("c_down_j_per_m", 166, 0.0, std::nullopt,
+              "J per metre descended (energy_model measured)");
+  ZengAirframe z;
+  o.AddDouble("zeng_weight_n", z.weight_n, 0.0, std::nullopt, "zeng: aircraft weight W, N");
+  o.AddDouble("zeng_air_density", z.air_density, 0.0, std::nullopt, "zeng: air density, kg/m3");
+  o.AddDouble("zeng_rotor_radius_m", z.rotor_radius_m, 0.0, std::nullopt, "zeng: rotor radius");
+  o.AddDouble("zeng_disc_area_m2", z.disc_area_m2, 0.0, std::nullopt, "zeng: rotor disc area");
+  o.AddDouble("zeng_omega_rad_s", z.omega_rad_s, 0.0, std::nullopt,
+              "zeng: blade angular velocity, rad/s");
+  o.AddDouble("zeng_tip_speed_m_s", z.tip_speed_m_s, 0.0, std::nullopt,
+              "zeng: rotor blade tip speed");
+  o.AddDouble("zeng_solidity", z.solidity, 0.0, std::nullopt, "zeng: rotor solidity");
+  o.AddDouble("zeng_profile_drag", z.profile_drag, 0.0, std::nullopt,
+              "zeng: blade profile drag coefficient");
+  o.AddDouble("zeng_induced_correction", z.induced_correction, 0.0, std::nullopt,
+              "zeng: incremental correction factor to induced power");
+  o.AddDouble("zeng_fuselage_drag_ratio", z.fuselage_drag_ratio, 0.0, std::nullopt,
+              "zeng: fuselage drag ratio");
+  o.AddDouble("zeng_cruise_speed_m_s", z.cruise_speed_m_s, 0.0, std::nullopt,
+              "zeng: level speed for c_h");
+  o.AddDouble("zeng_climb_speed_m_s", z.climb_speed_m_s, 0.0, std::nullopt,
+              "zeng: vertical climb speed for c_up");
+  o.AddDouble("zeng_descent_speed_m_s", z.descent_speed_m_s, 0.0, std::nullopt,
+              "zeng: vertical descent speed for c_down");
+}
+
+namespace {
+std::optional<double> RadiusOption(const Options& o, const std::string& name) {
+  const nlohmann::json& v = o.Get(name);
+  if (v.is_string() && v.get<std::string>() == "auto") return std::nullopt;
+  if (v.is_number()) return v.get<double>();
+  throw UsageError("--" + name + ": '" + (v.is_string() ? v.get<std::string>() : v.dump()) +
+                   "', expected a radius in metres or auto");
+}
+}  // namespace
+
+GraphOptions GraphOptionsFrom(const Options& o) {
+  GraphOptions g;
+  g.adjacency_radius = RadiusOption(o, "adjacency_radius");
+  g.path_closure_radius = RadiusOption(o, "path_closure_radius");
+  g.clearance = o.GetDouble("clearance");
+  g.start_links = o.GetInt("start_links");
+  g.closure_max_detour = o.GetDouble("closure_max_detour");
+  g.energy_model = o.GetString("energy_model");
+  g.measured.c_h_j_per_m = o.GetDouble("c_h_j_per_m");
+  g.measured.c_up_j_per_m = o.GetDouble("c_up_j_per_m");
+  g.measured.c_down_j_per_m = o.GetDouble("c_down_j_per_m");
+  if (g.energy_model == "zeng") {
+    for (const char* name : {"c_h_j_per_m", "c_up_j_per_m", "c_down_j_per_m"}) {
+      if (o.IsSet(name)) {
+        throw UsageError(std::string("--") + name +
+                         " applies to energy_model measured; energy_model zeng computes it "
+                         "from the zeng_* airframe options");
+      }
+    }
+  }
+  ZengAirframe& z = g.zeng;
+  z.weight_n = o.GetDouble("zeng_weight_n");
+  z.air_density = o.GetDouble("zeng_air_density");
+  z.rotor_radius_m = o.GetDouble("zeng_rotor_radius_m");
+  z.disc_area_m2 = o.GetDouble("zeng_disc_area_m2");
+  z.omega_rad_s = o.GetDouble("zeng_omega_rad_s");
+  z.tip_speed_m_s = o.GetDouble("zeng_tip_speed_m_s");
+  z.solidity = o.GetDouble("zeng_solidity");
+  z.profile_drag = o.GetDouble("zeng_profile_drag");
+  z.induced_correction = o.GetDouble("zeng_induced_correction");
+  z.fuselage_drag_ratio = o.GetDouble("zeng_fuselage_drag_ratio");
+  z.cruise_speed_m_s = o.GetDouble("zeng_cruise_speed_m_s");
+  z.climb_speed_m_s = o.GetDouble("zeng_climb_speed_m_s");
+  z.descent_speed_m_s = o.GetDouble("zeng_descent_speed_m_s");
+  g.Check();
+  return g;
+}
+
+// --- neighbour search -------------------------------------------------------------------------
+
+namespace {
+
+using Vec3 = Eigen::Vector3d;
+
+Vec3 Position(const std::vector<double>& p, size_t i) {
+  return Vec3(p[3 * i], p[3 * i + 1], p[3 * i + 2]);
+}
+
+// A uniform grid over the points (CSR: cell -> point indices, ascending within a cell).
+class PointGrid {
+ public:
+  PointGrid(const std::vector<double>& positions, double cell_m) : positions_(positions) {
+    size_t n = positions.size() / 3;
+    lo_ = Vec3::Constant(std::numeric_limits<double>::infinity());
+    Vec3 hi = -lo_;
+    for (size_t i = 0; i < n; ++i) {
+      lo_ = lo_.cwiseMin(Position(positions, i));
+      hi = hi.cwiseMax(Position(positions, i));
+    }
+    if (n == 0) lo_ = hi = Vec3::Zero();
+    cell_ = std::max(cell_m, 1e-6);
+    // Keep the grid no larger than a few cells per point, whatever the radius asked for.
+    for (;;) {
+      Vec3 ext = (hi - lo_) / cell_;
+      double cells = (std::floor(ext.x()) + 1) * (std::floor(ext.y()) + 1) * (std::floor(ext.z()) + 1);
+      if (cells <= 4.0 * double(n) + 64) break;
+      cell_ *= 1.5;
+    }
+    for (int a = 0; a < 3; ++a) dims_[a] = int(std::floor((hi[a] - lo_[a]) / cell_)) + 1;
+    size_t num_cells = size_t(dims_[0]) * dims_[1] * dims_[2];
+    start_.assign(num_cells + 1, 0);
+    std::vector<uint32_t> cell_of(n);
+    for (size_t i = 0; i < n; ++i) {
+      cell_of[i] = uint32_t(CellIndex(Position(positions, i)));
+      ++start_[cell_of[i] + 1];
+    }
+    for (size_t c = 0; c < num_cells; ++c) start_[c + 1] += start_[c];
+    items_.resize(n);
+    std::vector<uint32_t> fill(start_.begin(), start_.end() - 1);
+    for (size_t i = 0; i < n; ++i) items_[fill[cell_of[i]]++] = uint32_t(i);
+  }
+
+  // Calls f(j, squared distance) for every point j with |p_j − p| ≤ r.
+  template <typename F>
+  void ForEachWithin(const Vec3& p, double r, F&& f) const {
+    int lo[3], hi[3];
+    for (int a = 0; a < 3; ++a) {
+      lo[a] = std::max(0, int(std::floor((p[a] - r - lo_[a]) / cell_)));
+      hi[a] = std::min(dims_[a] - 1, int(std::floor((p[a] + r - lo_[a]) / cell_)));
+      if (lo[a] > hi[a]) return;
+    }
+    double r2 = r * r;
+    for (int z = lo[2]; z <= hi[2]; ++z) {
+      for (int y = lo[1]; y <= hi[1]; ++y) {
+        for (int x = lo[0]; x <= hi[0]; ++x) {
+          size_t c = (size_t(z) * dims_[1] + y) * dims_[0] + x;
+          for (uint32_t k = start_[c]; k < start_[c + 1]; ++k) {
+            uint32_t j = items_[k];
+            double d2 = (Position(positions_, j) - p).squaredNorm();
+            if (d2 <= r2) f(j, d2);
+          }
+        }
+      }
+    }
+  }
+
+ private:
+  size_t CellIndex(const Vec3& p) const {
+    int c[3];
+    for (int a = 0; a < 3; ++a) {
+      c[a] = std::clamp(int(std::floor((p[a] - lo_[a]) / cell_)), 0, dims_[a] - 1);
+    }
+    return (size_t(c[2]) * dims_[1] + c[1]) * dims_[0] + c[0];
+  }
+
+  const std::vector<double>& positions_;
+  Vec3 lo_;
+  double cell_ = 1;
+  int dims_[3] = {1, 1, 1};
+  std::vector<uint32_t> start_;
+  std::vector<uint32_t> items_;
+};
+
+double Seconds(std::chrono::steady_clock::time_point since) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
+}
+
+}  // namespace
+
+double MedianNearestNeighbourDistance(const std::vector<double>& positions) {
+  size_t n = positions.size() / 3;
+  if (n < 2) return 0;
+  Vec3 lo = Position(positions, 0), hi = lo;
+  for (size_t i = 1; i < n; ++i) {
+    lo = lo.cwiseMin(Position(positions, i));
+    hi = hi.cwiseMax(Position(positions, i));
+  }
+  double diag = (hi - lo).norm();
+  if (diag <= 0) return 0;
+  // The spacing of n points spread over a surface of that extent: a first guess for the cell.
+  double guess = std::max(diag / std::sqrt(double(n)), diag * 1e-6);
+  PointGrid grid(positions, guess);
+  std::vector<double> nearest(n);
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 64), [&](const tbb::blocked_range<size_t>& r) {
+    for (size_t i = r.begin(); i != r.end(); ++i) {
+      Vec3 p = Position(positions, i);
+      double best2 = std::numeric_limits<double>::infinity();
+      for (double radius = guess; ; radius *= 2) {
+        grid.ForEachWithin(p, radius, [&](uint32_t j, double d2) {
+          if (j != i) best2 = std::min(best2, d2);
+        });
+        if (std::isfinite(best2) || radius > 2 * diag) break;
+      }
+      nearest[i] = std::sqrt(best2);
+    }
+  });
+  std::nth_element(nearest.begin(), nearest.begin() + n / 2, nearest.end());
+  return nearest[n / 2];
+}
+
+// --- the stage --------------------------------------------------------------------------------
+
+namespace {
+
+// Closure edges found from one source, in ascending dst order.
+struct SourceClosure {
+  std::vector<uint32_t> dst;
+  std::vector<double> energy, length;
+  std::vector<uint32_t> via_count;
+  std::vector<uint32_t> via;
+};
+
+// Per-thread Dijkstra buffers, reset through `touched` after every search.
+struct DijkstraWorkspace {
+  std::vector<double> cost;
+  std::vector<uint32_t> pred;
+  std::vector<uint8_t> settled;
+  std::vector<uint32_t> touched;
+  std::vector<std::pair<double, uint32_t>> heap;
+  void Init(size_t n) {
+    if (cost.size() == n) return;
+    cost.assign(n, std::numeric_limits<double>::infinity());
+    pred.assign(n, UINT32_MAX);
+    settled.assign(n, 0);
+  }
+  void Reset() {
+    for (uint32_t v : touched) {
+      cost[v] = std::numeric_limits<double>::infinity();
+      pred[v] = UINT32_MAX;
+      settled[v] = 0;
+    }
+    touched.clear();
+    heap.clear();
+  }
+};
+
+}  // namespace
+
+GraphData RunGraph(const GraphOptions& options, const SurfaceData& surface,
+                   const ViewpointsData& viewpoints) {
+  options.Check();
+  auto t_start = std::chrono::steady_clock::now();
+  const std::vector<double>& pos = viewpoints.positions;
+  const size_t n = viewpoints.num_viewpoints();
+  if (n >= UINT32_MAX) throw InputError("viewpoints: too many viewpoints for u32 indices");
+  const EnergyCoefficients coeff = options.Coefficients();
+  auto P = [&](size_t i) { return Position(pos, i); };
+
+  GraphData g;
+  g.energy_model = options.energy_model;
+  g.c_h_j_per_m = coeff.c_h_j_per_m;
+  g.c_up_j_per_m = coeff.c_up_j_per_m;
+  g.c_down_j_per_m = coeff.c_down_j_per_m;
+  g.clearance = options.clearance;
+
+  double median_spacing = MedianNearestNeighbourDistance(pos);
+  double r_a = options.adjacency_radius ? *options.adjacency_radius
+                                        : kAutoAdjacencyFactor * median_spacing;
+  double r_c = options.path_closure_radius ? *options.path_closure_radius : 2 * r_a;
+  g.adjacency_radius = r_a;
+  g.path_closure_radius = r_c;
+  spdlog::info("{} viewpoints, median spacing {:.2f} m, adjacency radius {:.2f} m{}, clearance "
+               "{:.2f} m, closure radius {:.2f} m, energy {} (c_h {:.3f}, c_up {:.3f}, c_down "
+               "{:.3f} J/m)",
+               n, median_spacing, r_a, options.adjacency_radius ? "" : " (auto)",
+               options.clearance, r_c, options.energy_model, coeff.c_h_j_per_m,
+               coeff.c_up_j_per_m, coeff.c_down_j_per_m);
+
+  SegmentClearance scene(surface.vertices, surface.faces);
+
+  // A viewpoint closer to the mesh than the clearance (a takeoff point near the ground, a
+  // user's mandatory point) could have no edge at all: its edges need keep only 0.9 x its own
+  // distance to the mesh.
+  std::vector<double> required(n, options.clearance);
+  if (options.clearance > 0) {
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 256), [&](const tbb::blocked_range<size_t>& r) {
+      for (size_t i = r.begin(); i != r.end(); ++i) {
+        double d = scene.PointDistance(P(i), options.clearance);
+        if (d < options.clearance) required[i] = 0.9 * d;
+      }
+    });
+  }
+  size_t tight = 0;
+  for (size_t i = 0; i < n; ++i) tight += required[i] < options.clearance;
+  if (tight > 0) {
+    spdlog::warn("{} viewpoint(s) lie closer than the clearance {:.2f} m to the mesh{}; their "
+                 "edges keep 0.9 x their own distance",
+                 tight, options.clearance, required[0] < options.clearance ? " (the start too)" : "");
+  }
+  auto pair_clearance = [&](size_t i, size_t j) { return std::min(required[i], required[j]); };
+
+  // 1. Adjacency: every unordered pair within r_a tested once, both directions kept.
+  auto t_adj = std::chrono::steady_clock::now();
+  std::vector<std::vector<uint32_t>> up(n);  // up[i]: clear j > i
+  std::vector<uint64_t> tested(n, 0);
+  if (r_a > 0 && n > 1) {
+    PointGrid grid(pos, r_a);
+    Progress progress("graph adjacency", n, "viewpoints");
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 16), [&](const tbb::blocked_range<size_t>& r) {
+      std::vector<uint32_t> candidates;
+      for (size_t i = r.begin(); i != r.end(); ++i) {
+        candidates.clear();
+        grid.ForEachWithin(P(i), r_a, [&](uint32_t j, double) {
+          if (j > i) candidates.push_back(j);
+        });
+        std::sort(candidates.begin(), candidates.end());
+        tested[i] = candidates.size();
+        for (uint32_t j : candidates) {
+          if (scene.Clear(P(i), P(j), pair_clearance(i, j))) up[i].push_back(j);
+        }
+        progress.Add();
+      }
+    });
+    progress.Finish();
+  }
+  std::vector<std::vector<uint32_t>> adj(n);
+  uint64_t pairs_tested = 0, pairs_clear = 0;
+  for (size_t i = 0; i < n; ++i) {
+    pairs_tested += tested[i];
+    pairs_clear += up[i].size();
+    for (uint32_t j : up[i]) {
+      adj[i].push_back(j);
+      adj[j].push_back(uint32_t(i));
+    }
+    std::vector<uint32_t>().swap(up[i]);
+  }
+  double adjacency_seconds = Seconds(t_adj);
+
+  // 2. The start's links: its nearest collision-free viewpoints at any distance.
+  uint64_t start_links = 0, start_links_new = 0;
+  if (n > 1 && options.start_links > 0) {
+    std::vector<uint32_t> order(n - 1);
+    for (size_t k = 0; k + 1 < n; ++k) order[k] = uint32_t(k + 1);
+    std::vector<double> d2(n);
+    for (size_t j = 0; j < n; ++j) d2[j] = (P(j) - P(0)).squaredNorm();
+    std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) {
+      return d2[a] != d2[b] ? d2[a] < d2[b] : a < b;
+    });
+    const size_t batch = 64;
+    std::vector<uint8_t> clear(batch);
+    std::vector<uint32_t> linked;
+    for (size_t b0 = 0; b0 < order.size() && linked.size() < size_t(options.start_links);
+         b0 += batch) {
+      size_t b1 = std::min(order.size(), b0 + batch);
+      tbb::parallel_for(size_t(b0), b1, [&](size_t k) {
+        uint32_t j = order[k];
+        bool known = std::binary_search(adj[0].begin(), adj[0].end(), j);
+        clear[k - b0] = known || scene.Clear(P(0), P(j), pair_clearance(0, j));
+      });
+      for (size_t k = b0; k < b1 && linked.size() < size_t(options.start_links); ++k) {
+        if (clear[k - b0]) linked.push_back(order[k]);
+      }
+    }
+    start_links = linked.size();
+    for (uint32_t j : linked) {
+      if (std::binary_search(adj[0].begin(), adj[0].end(), j)) continue;
+      ++start_links_new;
+      adj[0].insert(std::lower_bound(adj[0].begin(), adj[0].end(), j), j);
+      adj[j].insert(std::lower_bound(adj[j].begin(), adj[j].end(), 0u), 0u);
+    }
+    if (start_links < size_t(options.start_links)) {
+      spdlog::warn("the start has only {} collision-free link(s) of the {} asked for",
+                   start_links, options.start_links);
+    }
+  }
+
+  // 3. Keep what the start can reach and return from (directed, forward and backward search).
+  std::vector<std::vector<uint32_t>> radj(n);
+  for (size_t i = 0; i < n; ++i) {
+    for (uint32_t j : adj[i]) radj[j].push_back(uint32_t(i));
+  }
+  auto reach = [&](const std::vector<std::vector<uint32_t>>& graph) {
+    std::vector<uint8_t> seen(n, 0);
+    std::vector<uint32_t> stack{0};
+    seen[0] = 1;
+    while (!stack.empty()) {
+      uint32_t u = stack.back();
+      stack.pop_back();
+      for (uint32_t v : graph[u]) {
+        if (!seen[v]) seen[v] = 1, stack.push_back(v);
+      }
+    }
+    return seen;
+  };
+  std::vector<uint8_t> forward = reach(adj), backward = reach(radj);
+  std::vector<std::vector<uint32_t>>().swap(radj);
+  g.kept.assign(n, 0);
+  size_t dropped = 0;
+  for (size_t i = 0; i < n; ++i) {
+    g.kept[i] = forward[i] && backward[i];
+    dropped += !g.kept[i];
+  }
+  size_t dropped_mandatory = 0;
+  for (uint32_t t : viewpoints.mandatory) dropped_mandatory += !g.kept[t];
+  for (size_t i = 0; i < n; ++i) {
+    if (!g.kept[i]) {
+      std::vector<uint32_t>().swap(adj[i]);
+      continue;
+    }
+    adj[i].erase(std::remove_if(adj[i].begin(), adj[i].end(),
+                                [&](uint32_t j) { return !g.kept[j]; }),
+                 adj[i].end());
+  }
+  spdlog::info("dropped {} of {} viewpoints not reachable from the start (or unable to return)",
+               dropped, n);
+  if (dropped_mandatory > 0) {
+    spdlog::warn("{} mandatory viewpoint(s) dropped: no collision-free path joins them to the "
+                 "start",
+                 dropped_mandatory);
+  }
+
+  // 4. Closure edges: the cheapest path (Dijkstra on energy) to every kept viewpoint within r_c
+  // that is not adjacent.
+  auto t_closure = std::chrono::steady_clock::now();
+  std::vector<SourceClosure> closure(n);
+  if (r_c > 0 && n > 1) {
+    PointGrid grid(pos, r_c);
+    const double detour = options.closure_max_detour;
+    tbb::enumerable_thread_specific<DijkstraWorkspace> workspaces;
+    Progress progress("graph closure", n, "viewpoints");
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 8), [&](const tbb::blocked_range<size_t>& r) {
+      DijkstraWorkspace& ws = workspaces.local();
+      ws.Init(n);
+      std::vector<uint32_t> targets;
+      for (size_t i = r.begin(); i != r.end(); ++i) {
+        progress.Add();
+        if (!g.kept[i]) continue;
+        targets.clear();
+        grid.ForEachWithin(P(i), r_c, [&](uint32_t j, double) {
+          if (j != i && g.kept[j] && !std::binary_search(adj[i].begin(), adj[i].end(), j)) {
+            targets.push_back(j);
+          }
+        });
+        if (targets.empty()) continue;
+        std::sort(targets.begin(), targets.end());
+        double bound = 0;
+        for (uint32_t t : targets) bound = std::max(bound, detour * coeff.Energy(P(i), P(t)));
+        size_t open_targets = targets.size();
+        for (uint32_t t : targets) ws.settled[t] = 2, ws.touched.push_back(t);  // 2 = target
+        auto push = [&](uint32_t v, double c, uint32_t from) {
+          if (c < ws.cost[v]) {
+            if (ws.cost[v] == std::numeric_limits<double>::infinity() && ws.settled[v] == 0) {
+              ws.touched.push_back(v);
+            }
+            ws.cost[v] = c;
+            ws.pred[v] = from;
+            ws.heap.emplace_back(c, v);
+            std::push_heap(ws.heap.begin(), ws.heap.end(), std::greater<>());
+          }
+        };
+        push(uint32_t(i), 0.0, UINT32_MAX);
+        while (!ws.heap.empty() && open_targets > 0) {
+          std::pop_heap(ws.heap.begin(), ws.heap.end(), std::greater<>());
+          auto [c, u] = ws.heap.back();
+          ws.heap.pop_back();
+          if (c > ws.cost[u] || ws.settled[u] == 1 || ws.settled[u] == 3) continue;
+          if (c > bound) break;
+          if (ws.settled[u] == 2) --open_targets;
+          ws.settled[u] = ws.settled[u] == 2 ? 3 : 1;  // 3 = settled target
+          Vec3 pu = P(u);
+          for (uint32_t v : adj[u]) {
+            if (ws.settled[v] == 1 || ws.settled[v] == 3) continue;
+            push(v, c + coeff.Energy(pu, P(v)), u);
+          }
+        }
+        SourceClosure& out = closure[i];
+        std::vector<uint32_t> path;
+        for (uint32_t t : targets) {
+          if (ws.settled[t] != 3 || ws.cost[t] > detour * coeff.Energy(P(i), P(t))) continue;
+          path.clear();
+          for (uint32_t v = t; v != UINT32_MAX; v = ws.pred[v]) path.push_back(v);
+          std::reverse(path.begin(), path.end());  // i ... t
+          double length = 0;
+          for (size_t k = 0; k + 1 < path.size(); ++k) length += (P(path[k + 1]) - P(path[k])).norm();
+          out.dst.push_back(t);
+          out.energy.push_back(ws.cost[t]);
+          out.length.push_back(length);
+          out.via_count.push_back(uint32_t(path.size() - 2));
+          out.via.insert(out.via.end(), path.begin() + 1, path.end() - 1);
+        }
+        ws.Reset();
+      }
+    });
+    progress.Finish();
+  }
+  double closure_seconds = Seconds(t_closure);
+
+  // 5. CSR, dst ascending per source: direct and closure edges are disjoint sets.
+  g.src_ptr.assign(n + 1, 0);
+  g.via_ptr.assign(1, 0);
+  uint64_t closure_edges = 0, via_total = 0;
+  for (size_t i = 0; i < n; ++i) {
+    const std::vector<uint32_t>& direct = adj[i];
+    const SourceClosure& c = closure[i];
+    size_t a = 0, b = 0, via_pos = 0;
+    while (a < direct.size() || b < c.dst.size()) {
+      bool take_direct = b == c.dst.size() || (a < direct.size() && direct[a] < c.dst[b]);
+      if (take_direct) {
+        uint32_t j = direct[a++];
+        g.dst.push_back(j);
+        g.energy.push_back(coeff.Energy(P(i), P(j)));
+        g.length.push_back((P(j) - P(i)).norm());
+      } else {
+        g.dst.push_back(c.dst[b]);
+        g.energy.push_back(c.energy[b]);
+        g.length.push_back(c.length[b]);
+        g.via.insert(g.via.end(), c.via.begin() + via_pos, c.via.begin() + via_pos + c.via_count[b]);
+        via_pos += c.via_count[b];
+        ++b;
+        ++closure_edges;
+      }
+      g.via_ptr.push_back(g.via.size());
+    }
+    via_total += c.via.size();
+    g.src_ptr[i + 1] = g.dst.size();
+  }
+  std::vector<std::vector<uint32_t>>().swap(adj);
+  std::vector<SourceClosure>().swap(closure);
+
+  size_t kept = n - dropped;
+  double seconds = Seconds(t_start);
+  uint64_t edges = g.dst.size();
+  spdlog::info("{} edges ({} direct, {} closure, {} start links), {} pairs tested, {:.1f} s "
+               "({:.0f} edges/s)",
+               edges, edges - closure_edges, closure_edges, start_links, pairs_tested, seconds,
+               seconds > 0 ? edges / seconds : 0.0);
+  g.stats = {
+      {"viewpoints", double(n)},
+      {"kept", double(kept)},
+      {"dropped", double(dropped)},
+      {"dropped_mandatory", double(dropped_mandatory)},
+      {"edges", double(edges)},
+      {"direct_edges", double(edges - closure_edges)},
+      {"closure_edges", double(closure_edges)},
+      {"closure_via_total", double(via_total)},
+      {"start_links", double(start_links)},
+      {"start_links_beyond_radius", double(start_links_new)},
+      {"pairs_tested", double(pairs_tested)},
+      {"pairs_clear", double(pairs_clear)},
+      {"tight_viewpoints", double(tight)},
+      {"median_spacing_m", median_spacing},
+      {"adjacency_radius_auto", options.adjacency_radius ? 0.0 : 1.0},
+      {"closure_max_detour", options.closure_max_detour},
+      {"mean_out_degree", kept > 0 ? double(edges) / double(kept) : 0.0},
+      {"seconds", RecordedSeconds(seconds)},
+      {"adjacency_seconds", RecordedSeconds(adjacency_seconds)},
+      {"closure_seconds", RecordedSeconds(closure_seconds)},
+  };
+  if (options.energy_model == "zeng") {
+    const ZengAirframe& z = options.zeng;
+    g.stats["zeng_profile_power_w"] = z.ProfilePowerW();
+    g.stats["zeng_induced_power_w"] = z.InducedPowerW();
+    g.stats["zeng_hover_induced_velocity_m_s"] = z.HoverInducedVelocity();
+    g.stats["zeng_hover_power_w"] = z.HoverPowerW();
+    g.stats["zeng_level_power_w"] = z.LevelPowerW(z.cruise_speed_m_s);
+    g.stats["zeng_climb_power_w"] = z.ClimbPowerW(z.climb_speed_m_s);
+    g.stats["zeng_descent_power_w"] = z.DescentPowerW(z.descent_speed_m_s);
+  }
+  return g;
+}
+
+void RunGraphStage(const Options& options, const std::string& producer) {
+  GraphOptions graph_options = GraphOptionsFrom(options);
+  std::string surface_path = options.GetString("surface");
+  std::string viewpoints_path = options.GetString("viewpoints");
+  std::string output_path = options.GetString("output");
+  SurfaceData surface = ReadSurface(surface_path);
+  {
+    ArtifactReader reader(viewpoints_path, "viewpoints", kSchemaMajor);
+    CheckDerivedFrom(reader, "surface", surface_path);
+  }
+  ViewpointsData viewpoints = ReadViewpoints(viewpoints_path);
+  GraphData graph = RunGraph(graph_options, surface, viewpoints);
+  ArtifactHeader header;
+  header.producer = producer;
+  header.params = options.OutputParams();
+  header.inputs = nlohmann::json::array(
+      {InputEntry("surface", surface_path), InputEntry("viewpoints", viewpoints_path)});
+  WriteGraph(output_path, header, graph);
+  spdlog::info("wrote {}", output_path);
+}
+
+}  // namespace viewtour

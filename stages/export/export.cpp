@@ -1,0 +1,443 @@
+#include "stages/export/export.h"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <cstdlib>
+#include <ctime>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <spdlog/spdlog.h>
+
+#include "common/artifact.h"
+#include "common/artifacts.h"
+#include "common/error.h"
+#include "common/ray_scene.h"
+#include "stages/export/flight.h"
+#include "stages/export/writers.h"
+
+namespace fs = std::filesystem;
+
+namespace viewtour {
+
+const std::vector<std::string> kExportFormats = {"csv", "qgc_plan", "qgc_wpl", "dji_kmz", "litchi",
+                                                 "kml", "geojson", "ply", "report"};
+
+bool FormatIsGeographic(const std::string& f) {
+  return f == "qgc_plan" || f == "qgc_wpl" || f == "dji_kmz" || f == "litchi" || f == "kml" ||
+         f == "geojson";
+}
+
+std::vector<std::string> ParseFormats(const std::string& text) {
+  std::vector<std::string> out;
+  std::stringstream ss(text);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    item.erase(0, item.find_first_not_of(" \t"));
+    item.erase(item.find_last_not_of(" \t") + 1);
+    if (item.empty()) continue;
+    if (item == "all") {
+      for (const auto& f : kExportFormats) {
+        if (std::find(out.begin(), out.end(), f) == out.end()) out.push_back(f);
+      }
+      continue;
+    }
+    if (std::find(kExportFormats.begin(), kExportFormats.end(), item) == kExportFormats.end()) {
+      std::string known;
+      for (const auto& f : kExportFormats) known += (known.empty() ? "" : ",") + f;
+      throw UsageError("--formats: unknown format '" + item + "', expected all or some of " + known);
+    }
+    if (std::find(out.begin(), out.end(), item) == out.end()) out.push_back(item);
+  }
+  if (out.empty()) throw UsageError("--formats: '" + text + "' names no format");
+  // Canonical order, so the option's meaning does not depend on how it was spelled.
+  std::vector<std::string> ordered;
+  for (const auto& f : kExportFormats) {
+    if (std::find(out.begin(), out.end(), f) != out.end()) ordered.push_back(f);
+  }
+  return ordered;
+}
+
+void AddExportOptions(Options& o) {
+  o.AddInput("surface", "surface.h5 (mesh, samples, crs, origin)");
+  o.AddInput("viewpoints", "viewpoints.h5");
+  o.AddInput("graph", "graph.h5 (edges, closure paths)");
+  o.AddInput("solution", "solution.h5 (tour and photos)");
+  o.AddInput("visibility", "visibility.h5, optional: per-sample view counts for the report",
+             false);
+  o.AddOutput("output folder (written atomically; an existing folder is replaced)");
+  o.AddJson("geo_origin", nullptr,
+            "WGS84 position of the mesh file's own (0,0,0) for a local mesh: LAT,LON,ALT or "
+            "{lat, lon, alt}; ignored when surface.h5 has a crs");
+  o.AddDouble("speed_m_s", 8.0, 0.1, 30.0, "cruise speed between waypoints (m/s)");
+  o.AddDouble("photo_time_s", 2.0, 0.0, 60.0, "hover time per photo: rotate, tilt, shoot (s)");
+  o.AddDouble("hover_power_w", 0.0, 0.0, 5000.0,
+              "power while hovering for photos, added to the tour energy (W; 0 = tour energy only)");
+  o.AddDouble("battery_wh", 77.0, 1.0, 10000.0, "battery capacity (Wh; Mavic 3E: 77)");
+  o.AddDouble("battery_reserve", 0.25, 0.0, 0.9, "fraction of each battery kept in reserve");
+  o.AddString("firmware", "px4", {"px4", "ardupilot"}, "QGroundControl firmwareType (12 | 3)");
+  o.AddInt("drone", 77, 0, 100000, "DJI droneEnumValue (77 Mavic 3E series, 60 M300, 89 M350)");
+  o.AddInt("drone_sub", 0, 0, 100000, "DJI droneSubEnumValue");
+  o.AddInt("payload", 66, 0, 100000, "DJI payloadEnumValue (66 Mavic 3E camera)");
+  o.AddDouble("rth_height_m", 0.0, 0.0, 1500.0,
+              "DJI return-to-home height above takeoff (m; 0 = highest waypoint + 10, at least 20)");
+  o.AddDouble("frustum_m", 4.0, 0.1, 1000.0, "depth of the camera frusta in scene.ply (m)");
+  o.AddInt("max_map_points", 20000, 0, 10000000,
+           "coverage map: draw each sample up to this count, else bin them into cells");
+  o.AddString("formats", "all", {},
+              "formats to write: all, or a comma-separated list of csv, qgc_plan, qgc_wpl, "
+              "dji_kmz, litchi, kml, geojson, ply, report (summary.json is always written)");
+}
+
+ExportOptions ExportOptionsFrom(const Options& o) {
+  ExportOptions e;
+  const auto& geo = o.Get("geo_origin");
+  if (!geo.is_null()) e.geo_origin = ParseGeoOrigin(geo.is_string() ? geo.get<std::string>() : geo.dump());
+  e.speed_m_s = o.GetDouble("speed_m_s");
+  e.photo_time_s = o.GetDouble("photo_time_s");
+  e.hover_power_w = o.GetDouble("hover_power_w");
+  e.battery_wh = o.GetDouble("battery_wh");
+  e.battery_reserve = o.GetDouble("battery_reserve");
+  e.firmware = o.GetString("firmware");
+  e.drone = o.GetInt("drone");
+  e.drone_sub = o.GetInt("drone_sub");
+  e.payload = o.GetInt("payload");
+  e.rth_height_m = o.GetDouble("rth_height_m");
+  e.frustum_m = o.GetDouble("frustum_m");
+  e.max_map_points = o.GetInt("max_map_points");
+  e.formats = ParseFormats(o.GetString("formats"));
+  return e;
+}
+
+namespace {
+
+// A sibling folder that becomes `final` on Commit(); removed otherwise.
+class StagingFolder {
+ public:
+  explicit StagingFolder(const fs::path& final) : final_(final) {
+    fs::path parent = final_.has_parent_path() ? final_.parent_path() : fs::path(".");
+    std::error_code ec;
+    fs::create_directories(parent, ec);
+    if (fs::exists(final_) && !fs::is_directory(final_)) {
+      throw UsageError("--output " + final_.string() + " exists and is not a folder");
+    }
+    static std::atomic<int> counter{0};
+    std::string stem = "." + final_.filename().string() + ".tmp-" + std::to_string(getpid()) +
+                       "-" + std::to_string(counter++);
+    temp_ = parent / stem;
+    fs::remove_all(temp_, ec);
+    if (!fs::create_directory(temp_, ec) || ec) {
+      throw Error(temp_.string() + ": cannot create the temporary output folder (" +
+                  ec.message() + ")");
+    }
+  }
+  ~StagingFolder() {
+    if (!committed_) {
+      std::error_code ec;
+      fs::remove_all(temp_, ec);
+    }
+  }
+  const fs::path& path() const { return temp_; }
+  void Commit() {
+    std::error_code ec;
+    fs::path old;
+    if (fs::exists(final_)) {
+      old = temp_;
+      old += ".old";
+      fs::rename(final_, old, ec);
+      if (ec) throw Error(final_.string() + ": cannot move the old folder aside (" + ec.message() + ")");
+    }
+    fs::rename(temp_, final_, ec);
+    if (ec) {
+      if (!old.empty()) fs::rename(old, final_);
+      throw Error(final_.string() + ": cannot rename the new folder into place (" + ec.message() + ")");
+    }
+    committed_ = true;
+    if (!old.empty()) fs::remove_all(old, ec);
+  }
+
+ private:
+  fs::path final_, temp_;
+  bool committed_ = false;
+};
+
+long long EpochSeconds() {
+  if (const char* s = std::getenv("SOURCE_DATE_EPOCH")) {
+    char* end = nullptr;
+    long long v = std::strtoll(s, &end, 10);
+    if (end != s) return v;
+  }
+  return static_cast<long long>(std::time(nullptr));
+}
+
+double Round(double v, double scale) { return std::round(v * scale) / scale; }
+
+}  // namespace
+
+ExportResult RunExport(const ExportOptions& opt, const ExportInputs& in,
+                       const nlohmann::json& params) {
+  // 1. Inputs and their provenance: everything is checked before any output exists.
+  {
+    ArtifactReader vp_reader(in.viewpoints, "viewpoints", kSchemaMajor);
+    CheckDerivedFrom(vp_reader, "surface", in.surface);
+    ArtifactReader graph_reader(in.graph, "graph", kSchemaMajor);
+    CheckDerivedFrom(graph_reader, "viewpoints", in.viewpoints);
+    ArtifactReader sol_reader(in.solution, "solution", kSchemaMajor);
+    CheckDerivedFrom(sol_reader, "viewpoints", in.viewpoints);
+    CheckDerivedFrom(sol_reader, "graph", in.graph);
+    if (!in.visibility.empty()) {
+      ArtifactReader vis_reader(in.visibility, "visibility", kSchemaMajor);
+      CheckDerivedFrom(vis_reader, "viewpoints", in.viewpoints);
+      if (!sol_reader.InputHash("visibility").empty()) {
+        CheckDerivedFrom(sol_reader, "visibility", in.visibility);
+      }
+    }
+  }
+  SurfaceData surface = ReadSurface(in.surface);
+  ViewpointsData viewpoints = ReadViewpoints(in.viewpoints);
+  GraphData graph = ReadGraph(in.graph);
+  SolutionData solution = ReadSolution(in.solution);
+  VisibilityData visibility;
+  const bool has_vis = !in.visibility.empty();
+  if (has_vis) {
+    visibility = ReadVisibility(in.visibility);
+    if (visibility.num_viewpoints != viewpoints.num_viewpoints() ||
+        visibility.num_directions != viewpoints.num_directions() ||
+        visibility.num_samples != surface.num_samples()) {
+      throw InputError(in.visibility + ": sized for " + std::to_string(visibility.num_viewpoints) +
+                       " viewpoints, " + std::to_string(visibility.num_directions) +
+                       " directions, " + std::to_string(visibility.num_samples) +
+                       " samples, expected " + std::to_string(viewpoints.num_viewpoints()) + ", " +
+                       std::to_string(viewpoints.num_directions()) + ", " +
+                       std::to_string(surface.num_samples()) + " (viewpoints.h5, surface.h5)");
+    }
+  }
+  if (viewpoints.num_viewpoints() == 0) throw InputError(in.viewpoints + ": no viewpoints");
+
+  // 2. Geo-reference (or its absence) decides which formats can be written.
+  std::optional<GeoReference> geo;
+  if (!surface.crs.empty()) {
+    geo.emplace(GeoReference::FromCrs(surface.crs, surface.origin, in.surface));
+    if (opt.geo_origin) spdlog::warn("surface.h5 has crs {}: --geo_origin ignored", surface.crs);
+  } else if (opt.geo_origin) {
+    geo.emplace(GeoReference::FromGeoOrigin(*opt.geo_origin, surface.origin));
+  } else {
+    std::string geographic;
+    for (const auto& f : opt.formats) {
+      if (FormatIsGeographic(f)) geographic += (geographic.empty() ? "" : ",") + f;
+    }
+    if (!geographic.empty()) {
+      throw UsageError(in.surface + ": the mesh is local (no crs), so the geographic formats " +
+                       geographic + " need --geo_origin LAT,LON,ALT (the WGS84 position of the "
+                       "mesh file's (0,0,0)), or leave them out with --formats csv,ply,report");
+    }
+  }
+
+  // 3. The flight, its takeoff point and headings.
+  ExportContext ctx;
+  ctx.options = &opt;
+  ctx.surface = &surface;
+  ctx.viewpoints = &viewpoints;
+  ctx.graph = &graph;
+  ctx.solution = &solution;
+  ctx.visibility = has_vis ? &visibility : nullptr;
+  ctx.flight = BuildFlight(viewpoints, graph, solution, in.solution);
+  ctx.epoch_s = EpochSeconds();
+  Flight& flight = ctx.flight;
+  const auto start = flight.waypoints.front().local;
+  double ground_z = start[2];
+  if (surface.num_faces() > 0) {
+    RayScene scene(surface.vertices, surface.faces);
+    RayScene::Hit hit;
+    if (scene.Intersect(Eigen::Vector3d(start[0], start[1], start[2]), Eigen::Vector3d(0, 0, -1),
+                        0.0, 1e6, &hit)) {
+      ground_z = start[2] - hit.t;
+    } else {
+      ground_z = *std::min_element(surface.vertices.begin() + 2, surface.vertices.end());
+      for (size_t i = 2; i < surface.vertices.size(); i += 3) ground_z = std::min(ground_z, surface.vertices[i]);
+      ground_z = std::min(ground_z, start[2]);
+    }
+  }
+  flight.takeoff = {start[0], start[1], ground_z};
+  ctx.georeferenced = geo.has_value();
+  if (geo) {
+    ctx.georef_description = geo->description();
+    Geodetic t = geo->ToWgs84(flight.takeoff);
+    ctx.takeoff_lat_deg = t.lat_deg;
+    ctx.takeoff_lon_deg = t.lon_deg;
+    ctx.takeoff_alt_m = t.alt_m;
+    ctx.grid_convergence_deg = geo->GridConvergenceDeg(start);
+  } else {
+    ctx.takeoff_alt_m = ground_z + surface.origin[2];
+  }
+  double max_height = 0;
+  for (auto& w : flight.waypoints) {
+    w.height_rel_m = w.local[2] - ground_z;
+    max_height = std::max(max_height, w.height_rel_m);
+    auto heading = [&](double yaw) {
+      return geo ? geo->TrueHeadingDeg(w.local, yaw) : Wrap360(90.0 - yaw);
+    };
+    for (auto& p : w.photos) p.heading_deg = heading(p.yaw_deg);
+    w.heading_deg = w.photos.empty() ? heading(w.travel_yaw_deg) : w.photos.front().heading_deg;
+    if (geo) {
+      Geodetic g = geo->ToWgs84(w.local);
+      w.lat_deg = g.lat_deg;
+      w.lon_deg = g.lon_deg;
+      w.alt_m = g.alt_m;
+    } else {
+      w.alt_m = w.local[2] + surface.origin[2];
+    }
+  }
+
+  // 4. Figures.
+  if (has_vis) {
+    ctx.photo_views.assign(surface.num_samples(), 0);
+    const size_t num_dirs = viewpoints.num_directions();
+    for (size_t i = 0; i < solution.photo_viewpoint.size(); ++i) {
+      size_t pose = solution.photo_viewpoint[i] * num_dirs + solution.photo_direction[i];
+      for (uint64_t e = visibility.pose_ptr[pose]; e < visibility.pose_ptr[pose + 1]; ++e) {
+        ctx.photo_views[visibility.sample[e]]++;
+      }
+    }
+  }
+  const double hover_s = static_cast<double>(flight.num_photos) * opt.photo_time_s;
+  const double cruise_s = flight.path_length_m / opt.speed_m_s;
+  const double tour_wh = flight.energy_j / 3600.0;
+  const double hover_wh = opt.hover_power_w * hover_s / 3600.0;
+  const double usable_wh = opt.battery_wh * (1.0 - opt.battery_reserve);
+  const long long batteries =
+      std::max(1LL, static_cast<long long>(std::ceil((tour_wh + hover_wh) / usable_wh - 1e-9)));
+  size_t photo_stops = 0, max_photos = 0;
+  for (const auto& w : flight.waypoints) {
+    if (!w.photos.empty()) ++photo_stops;
+    max_photos = std::max(max_photos, w.photos.size());
+  }
+  using nlohmann::json;
+  json sol = {{"solver", solution.solver},       {"preset", solution.preset},
+              {"status", solution.status},       {"seed", solution.seed},
+              {"feasible", solution.feasible},   {"fitness", solution.fitness},
+              {"energy_j", solution.energy_j},   {"coverage", solution.coverage},
+              {"photos", solution.photos},       {"w_e", solution.w_e},
+              {"w_c", solution.w_c},             {"w_p", solution.w_p},
+              {"E_norm", solution.E_norm},       {"C_max", solution.C_max},
+              {"P_norm", solution.P_norm},       {"seconds", RecordedSeconds(solution.seconds)},
+              {"generations", solution.history.size() / 4}};
+  if (solution.has_bound) {
+    sol["bound"] = solution.bound;
+    sol["gap"] = solution.gap;
+  }
+  json counts = {{"tour_viewpoints", solution.tour.size()},
+                 {"legs", flight.legs.size()},
+                 {"waypoints", flight.waypoints.size()},
+                 {"transit_waypoints", flight.num_transit},
+                 {"photos", flight.num_photos},
+                 {"photo_stops", photo_stops},
+                 {"max_photos_at_one_stop", max_photos},
+                 {"viewpoints", viewpoints.num_viewpoints()},
+                 {"directions", viewpoints.num_directions()},
+                 {"samples", surface.num_samples()},
+                 {"mesh_faces", surface.num_faces()}};
+  json fl = {{"length_m", Round(flight.path_length_m, 1000)},
+             {"graph_length_m", Round(flight.graph_length_m, 1000)},
+             {"energy_j", Round(flight.energy_j, 1000)},
+             {"energy_wh", Round(tour_wh, 1000)},
+             {"hover_energy_wh", Round(hover_wh, 1000)},
+             {"total_energy_wh", Round(tour_wh + hover_wh, 1000)},
+             {"speed_m_s", opt.speed_m_s},
+             {"photo_time_s", opt.photo_time_s},
+             {"cruise_time_s", Round(cruise_s, 10)},
+             {"hover_time_s", Round(hover_s, 10)},
+             {"flight_time_s", Round(cruise_s + hover_s, 10)},
+             {"flight_time_min", Round((cruise_s + hover_s) / 60.0, 100)},
+             {"battery_wh", opt.battery_wh},
+             {"battery_reserve", opt.battery_reserve},
+             {"batteries", batteries},
+             {"max_height_above_takeoff_m", Round(max_height, 100)}};
+  json georef = {{"crs", surface.crs},
+                 {"origin", {surface.origin[0], surface.origin[1], surface.origin[2]}},
+                 {"method", geo ? geo->method() : std::string("none")},
+                 {"description", geo ? geo->description() : std::string("local frame only")},
+                 {"takeoff_local", {Round(flight.takeoff[0], 1000), Round(flight.takeoff[1], 1000),
+                                    Round(flight.takeoff[2], 1000)}},
+                 {"takeoff_alt_m", Round(ctx.takeoff_alt_m, 1000)}};
+  if (geo) {
+    georef["takeoff_lat_deg"] = Round(ctx.takeoff_lat_deg, 1e9);
+    georef["takeoff_lon_deg"] = Round(ctx.takeoff_lon_deg, 1e9);
+    georef["grid_convergence_deg"] = Round(ctx.grid_convergence_deg, 1e6);
+  }
+  json cov = {{"visibility_given", has_vis}};
+  if (has_vis) {
+    size_t constrained = 0, satisfied = 0, unseen = 0;
+    double sum = 0;
+    for (size_t l = 0; l < ctx.photo_views.size(); ++l) {
+      sum += ctx.photo_views[l];
+      if (ctx.photo_views[l] == 0) ++unseen;
+      if (visibility.constrained[l]) {
+        ++constrained;
+        if (ctx.photo_views[l] >= static_cast<uint32_t>(visibility.min_views)) ++satisfied;
+      }
+    }
+    cov["min_views"] = visibility.min_views;
+    cov["constrained_samples"] = constrained;
+    cov["constrained_with_min_views"] = satisfied;
+    cov["samples_unseen"] = unseen;
+    cov["mean_views_per_sample"] =
+        ctx.photo_views.empty() ? 0.0 : Round(sum / ctx.photo_views.size(), 1000);
+  } else {
+    cov["note"] = "no visibility.h5 given: per-sample view counts unavailable";
+  }
+  json input_list = json::array();
+  input_list.push_back(InputEntry("surface", in.surface));
+  input_list.push_back(InputEntry("viewpoints", in.viewpoints));
+  input_list.push_back(InputEntry("graph", in.graph));
+  input_list.push_back(InputEntry("solution", in.solution));
+  if (has_vis) input_list.push_back(InputEntry("visibility", in.visibility));
+  ctx.summary = {{"schema", "export_summary"}, {"schema_version", "1.0"},
+                 {"solution", sol},            {"counts", counts},
+                 {"flight", fl},               {"georef", georef},
+                 {"coverage", cov},            {"inputs", input_list},
+                 {"params", params},           {"formats", opt.formats}};
+
+  // 5. Files, into a temporary sibling folder renamed into place at the end.
+  StagingFolder staging(in.output);
+  const std::string dir = staging.path().string();
+  ExportResult result;
+  auto wants = [&](const char* f) {
+    return std::find(opt.formats.begin(), opt.formats.end(), f) != opt.formats.end();
+  };
+  std::vector<std::string> files;
+  if (wants("csv")) { WritePlanCsv(ctx, dir + "/plan.csv"); files.push_back("plan.csv"); }
+  if (wants("qgc_plan")) { WriteQgcPlan(ctx, dir + "/mission.plan"); files.push_back("mission.plan"); }
+  if (wants("qgc_wpl")) { WriteQgcWpl(ctx, dir + "/mission.waypoints"); files.push_back("mission.waypoints"); }
+  if (wants("dji_kmz")) { WriteDjiKmz(ctx, dir + "/mission.kmz"); files.push_back("mission.kmz"); }
+  if (wants("litchi")) {
+    for (const auto& name : WriteLitchi(ctx, dir)) files.push_back(name);
+  }
+  if (wants("kml")) { WriteKml(ctx, dir + "/flight.kml"); files.push_back("flight.kml"); }
+  if (wants("geojson")) { WriteGeoJson(ctx, dir + "/flight.geojson"); files.push_back("flight.geojson"); }
+  if (wants("ply")) { WriteScenePly(ctx, dir + "/scene.ply"); files.push_back("scene.ply"); }
+  files.push_back("summary.json");
+  if (wants("report")) files.push_back("report.html");
+  ctx.summary["files"] = files;
+  if (wants("report")) WriteReportHtml(ctx, dir + "/report.html");
+  {
+    std::ofstream out(dir + "/summary.json", std::ios::binary);
+    out << ctx.summary.dump(2) << "\n";
+    out.flush();
+    if (!out) throw Error(dir + "/summary.json: write failed");
+  }
+  staging.Commit();
+  spdlog::info("export: {} waypoints ({} transit), {} photos, {:.0f} m, {:.1f} Wh, {:.1f} min, "
+               "{} battery(ies) -> {}", flight.waypoints.size(), flight.num_transit,
+               flight.num_photos, flight.path_length_m, tour_wh + hover_wh,
+               (cruise_s + hover_s) / 60.0, batteries, in.output);
+  result.files = files;
+  result.summary = ctx.summary;
+  return result;
+}
+
+}  // namespace viewtour

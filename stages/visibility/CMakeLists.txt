@@ -1,0 +1,19 @@
+# Stage visibility (SPEC §2.3, §3): viewtour-visibility, its library, tests and the benchmark.
+file(GLOB lib_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+list(FILTER lib_sources EXCLUDE REGEX "(_test|main|bench_visibility)\\.cpp$")
+add_library(viewtour_visibility_lib STATIC ${lib_sources})
+target_link_libraries(viewtour_visibility_lib PUBLIC viewtour_common)
+
+add_executable(viewtour-visibility main.cpp)
+target_link_libraries(viewtour-visibility PRIVATE viewtour_visibility_lib)
+
+# tools/bench-visibility runs this: raw Embree occlusion throughput vs the stage's.
+add_executable(bench-visibility bench_visibility.cpp)
+target_link_libraries(bench-visibility PRIVATE viewtour_visibility_lib embree)
+
+add_executable(visibility_test visibility_test.cpp)
+target_link_libraries(visibility_test PRIVATE viewtour_visibility_lib GTest::gtest_main)
+target_compile_definitions(visibility_test PRIVATE
+  VIEWTOUR_SHARED_DATASETS="${VIEWTOUR_SHARED_DATASETS}"
+  VISIBILITY_EXE="$<TARGET_FILE:viewtour-visibility>")
+gtest_discover_tests(visibility_test DISCOVERY_TIMEOUT 60)

@@ -1,0 +1,311 @@
+#include "tools/runner/slurm.h"
+
+#include <hdf5.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <set>
+#include <sstream>
+#include <thread>
+
+#include "common/error.h"
+#include "tools/runner/process.h"
+
+namespace fs = std::filesystem;
+
+namespace viewtour::runner {
+
+unsigned long long Hdf5Rows(const std::string& file, const std::string& dataset) {
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  hid_t f = H5Fopen(file.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+  if (f < 0) throw InputError(file + ": cannot open as HDF5, expected a viewtour artifact");
+  hid_t d = H5Dopen2(f, dataset.c_str(), H5P_DEFAULT);
+  if (d < 0) {
+    H5Fclose(f);
+    throw InputError(file + ": no dataset " + dataset);
+  }
+  hid_t space = H5Dget_space(d);
+  hsize_t dims[8] = {0};
+  int rank = H5Sget_simple_extent_dims(space, dims, nullptr);
+  H5Sclose(space);
+  H5Dclose(d);
+  H5Fclose(f);
+  if (rank < 1) throw InputError(file + ": " + dataset + " has no rows");
+  return dims[0];
+}
+
+namespace {
+
+std::string VarName(const std::string& dataset, const std::string& stage, const std::string& kind) {
+  std::string v = "j_" + dataset + "_" + stage + (kind == "stage" ? "" : "_" + kind);
+  for (auto& c : v) {
+    if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
+  }
+  return v;
+}
+
+bool UsesChunks(Engine& engine, const std::string& stage) {
+  if (stage != "visibility" || engine.pipeline().slurm.visibility_chunks <= 1) return false;
+  const auto& opts = engine.catalog().Get(stage).options;
+  return opts.count("range_start") && opts.count("range_size") && opts.count("merge");
+}
+
+}  // namespace
+
+SlurmPlan WriteSlurmScripts(Engine& engine, const std::vector<std::string>& datasets,
+                            const std::vector<std::string>& force, const std::string& dir,
+                            const std::string& stages_dir_arg) {
+  const Pipeline& p = engine.pipeline();
+  SlurmPlan plan;
+  plan.dir = fs::absolute(dir).lexically_normal().string();
+  fs::create_directories(fs::path(plan.dir) / "logs");
+  const std::string self = SelfExe();
+  auto forced = [&](const std::string& s) {
+    for (const auto& f : force) {
+      if (f == s || f == "all") return true;
+    }
+    return false;
+  };
+  for (const auto& name : datasets) {
+    const Dataset& d = engine.FindDataset(name);
+    std::set<std::string> submitted;
+    for (const auto& stage : engine.stages()) {
+      StageState s = engine.State(d, stage);
+      bool upstream_submitted = false;
+      std::vector<std::string> after;
+      for (const auto& in : engine.catalog().Get(stage).inputs) {
+        if (!in.producer.empty() && submitted.count(in.producer)) {
+          upstream_submitted = true;
+          after.push_back(VarName(d.name, in.producer, UsesChunks(engine, in.producer) ? "merge" : "stage"));
+        }
+      }
+      if (s.entry_ok && !forced(stage) && !upstream_submitted) {
+        plan.skipped_lines.push_back(d.name + " " + stage + " skipped (up to date)");
+        continue;
+      }
+      std::string reason = forced(stage) ? "--force"
+                           : upstream_submitted ? "upstream runs in this submission"
+                                                : engine.WhyRun(d, stage, s);
+      submitted.insert(stage);
+      SlurmStageSettings st = p.slurm.For(stage);
+      std::string common = ShellQuote(self) + " exec-stage " + ShellQuote(p.file) +
+                           " --dataset " + ShellQuote(d.name) + " --stage " + stage;
+      if (!stages_dir_arg.empty()) common += " --stages_dir " + ShellQuote(stages_dir_arg);
+      for (const auto& set : p.set_overrides) common += " --set " + ShellQuote(set);
+      if (forced(stage)) common += " --force";
+      common += " --threads \"${SLURM_CPUS_PER_TASK:-0}\"";
+      auto write_job = [&](const std::string& kind, const std::string& command,
+                           const std::vector<std::string>& deps, int array) {
+        SlurmJob job;
+        job.dataset = d.name, job.stage = stage, job.kind = kind, job.after = deps;
+        job.var = VarName(d.name, stage, kind);
+        job.script = d.name + "." + stage + (kind == "stage" ? "" : "." + kind) + ".sbatch";
+        job.reason = reason;
+        std::ofstream out(fs::path(plan.dir) / job.script);
+        out << "#!/bin/bash\n";
+        out << "#SBATCH --job-name=vt." << d.name << "." << stage
+            << (kind == "stage" ? "" : "." + kind) << "\n";
+        out << "#SBATCH --output=" << plan.dir << "/logs/" << d.name << "." << stage
+            << (kind == "stage" ? "" : "." + kind) << (array ? ".%A_%a" : ".%j") << ".out\n";
+        out << "#SBATCH --chdir=" << p.base_dir << "\n";
+        if (array) out << "#SBATCH --array=0-" << array - 1 << "\n";
+        if (st.partition) out << "#SBATCH --partition=" << *st.partition << "\n";
+        if (st.account) out << "#SBATCH --account=" << *st.account << "\n";
+        if (st.qos) out << "#SBATCH --qos=" << *st.qos << "\n";
+        if (st.time) out << "#SBATCH --time=" << *st.time << "\n";
+        if (st.cpus) out << "#SBATCH --cpus-per-task=" << *st.cpus << "\n";
+        if (st.mem) out << "#SBATCH --mem=" << *st.mem << "\n";
+        for (const auto& a : st.extra_args) out << "#SBATCH " << a << "\n";
+        out << "# " << reason << "\n";
+        out << "set -euo pipefail\n";
+        out << "exec " << command << "\n";
+        out.close();
+        fs::permissions(fs::path(plan.dir) / job.script, fs::perms::owner_all | fs::perms::group_read |
+                        fs::perms::group_exec | fs::perms::others_read | fs::perms::others_exec);
+        plan.jobs.push_back(job);
+      };
+      if (UsesChunks(engine, stage)) {
+        int c = p.slurm.visibility_chunks;
+        write_job("chunks", common + " --chunk \"${SLURM_ARRAY_TASK_ID}\" --chunks " + std::to_string(c), after, c);
+        write_job("merge", common + " --merge-chunks " + std::to_string(c),
+                  {VarName(d.name, stage, "chunks")}, 0);
+      } else {
+        write_job("stage", common, after, 0);
+      }
+    }
+  }
+  std::ofstream sh(fs::path(plan.dir) / "submit.sh");
+  sh << "#!/bin/bash\n# Submits the viewtour jobs in this folder; prints 'dataset stage kind jobid'.\n";
+  sh << "set -euo pipefail\ncd \"$(dirname \"$0\")\"\n";
+  for (const auto& job : plan.jobs) {
+    sh << job.var << "=$(sbatch --parsable";
+    if (!job.after.empty()) {
+      sh << " --kill-on-invalid-dep=yes --dependency=afterok";
+      for (const auto& a : job.after) sh << ":${" << a << "%%;*}";
+    }
+    sh << " " << job.script << ")\n";
+    sh << "echo " << job.dataset << " " << job.stage << " " << job.kind << " \"${" << job.var
+       << "%%;*}\"\n";
+  }
+  sh.close();
+  fs::permissions(fs::path(plan.dir) / "submit.sh", fs::perms::owner_all | fs::perms::group_read |
+                  fs::perms::group_exec | fs::perms::others_read | fs::perms::others_exec);
+  return plan;
+}
+
+int SubmitAndMaybeWait(Engine& engine, const SlurmPlan& plan, bool wait) {
+  for (const auto& l : plan.skipped_lines) std::printf("%s\n", l.c_str());
+  if (plan.jobs.empty()) {
+    std::printf("nothing to submit: every stage is up to date\n");
+    return 0;
+  }
+  ProcessResult r = RunCapture({"bash", (fs::path(plan.dir) / "submit.sh").string()});
+  std::map<std::string, std::string> job_of;  // "dataset/stage" -> last job id (the merge)
+  std::vector<std::string> ids;
+  std::istringstream lines(r.output);
+  std::string dataset, stage, kind, id;
+  while (lines >> dataset >> stage >> kind >> id) {
+    std::printf("%s %s submitted (%s job %s)\n", dataset.c_str(), stage.c_str(), kind.c_str(),
+                id.c_str());
+    job_of[dataset + "/" + stage] = id;
+    ids.push_back(id);
+    fs::create_directories(engine.RunsDir(dataset));
+    WriteJsonAtomic((fs::path(engine.RunsDir(dataset)) / (stage + ".job")).string(),
+                    {{"job_id", id}, {"kind", kind}, {"scripts", plan.dir}});
+  }
+  std::fflush(stdout);
+  if (r.exit_code != 0) {
+    std::fprintf(stderr, "viewtour: sbatch failed (%s/submit.sh exit %d); submitted %zu of %zu jobs\n",
+                 plan.dir.c_str(), r.exit_code, ids.size(), plan.jobs.size());
+    return 1;
+  }
+  if (!wait) return 0;
+  std::string list;
+  for (const auto& i : ids) list += (list.empty() ? "" : ",") + i;
+  while (true) {
+    ProcessResult q = RunCapture({"squeue", "-h", "-o", "%i", "-t", "PD,R,CG,CF,S", "-j", list},
+                                 "/dev/null");
+    bool empty = q.output.find_first_not_of(" \n\t") == std::string::npos;
+    if (empty) break;
+    std::this_thread::sleep_for(std::chrono::seconds(engine.pipeline().slurm.poll_seconds));
+  }
+  int status = 0;
+  std::set<std::string> done;
+  for (const auto& job : plan.jobs) {
+    std::string k = job.dataset + "/" + job.stage;
+    if (!done.insert(k).second) continue;
+    const Dataset& d = engine.FindDataset(job.dataset);
+    for (const auto& s : engine.stages()) engine.Invalidate(d, s);
+    StageState st = engine.State(d, job.stage);
+    if (st.entry_ok) {
+      std::printf("%-12s %-11s ran      (Slurm job %s)\n", job.dataset.c_str(), job.stage.c_str(),
+                  job_of[k].c_str());
+    } else if (st.failure.is_object()) {
+      std::printf("%-12s %-11s FAILED   (Slurm job %s; %s; log %s)\n", job.dataset.c_str(),
+                  job.stage.c_str(), job_of[k].c_str(), st.failure.value("message", "").c_str(),
+                  st.failure.value("log", "").c_str());
+      status = 1;
+    } else {
+      std::printf("%-12s %-11s not run  (Slurm job %s did not finish it; %s/logs)\n",
+                  job.dataset.c_str(), job.stage.c_str(), job_of[k].c_str(), plan.dir.c_str());
+      status = 1;
+    }
+  }
+  return status;
+}
+
+int ExecStage(Engine& engine, const std::string& dataset, const std::string& stage, bool force,
+              int threads, int chunk, int chunks, int merge_chunks) {
+  const Dataset& d = engine.FindDataset(dataset);
+  ExecOptions opt;
+  opt.force = force;
+  opt.threads = threads;
+  if (chunk < 0 && merge_chunks <= 0) {
+    StageResult r = engine.Execute(d, stage, opt);
+    engine.memo().Save();
+    const char* word = r.outcome == Outcome::kRan       ? "ran"
+                       : r.outcome == Outcome::kSkipped ? "skipped"
+                       : r.outcome == Outcome::kFailed  ? "FAILED"
+                                                        : "not run";
+    std::printf("%s %s %s (%s) log %s\n", dataset.c_str(), stage.c_str(), word, r.reason.c_str(),
+                r.log.c_str());
+    return r.outcome == Outcome::kRan || r.outcome == Outcome::kSkipped ? 0 : 1;
+  }
+  StageState s = engine.State(d, stage);
+  if (!s.key_known) {
+    std::fprintf(stderr, "%s %s: %s\n", dataset.c_str(), stage.c_str(), s.unknown_reason.c_str());
+    return 1;
+  }
+  if (s.entry_ok && !force) {
+    std::printf("%s %s skipped (up to date)\n", dataset.c_str(), stage.c_str());
+    return 0;
+  }
+  fs::path chunk_dir = fs::path(engine.StageDir(stage)) / (".chunks-" + s.key);
+  fs::create_directories(chunk_dir);
+  if (chunk >= 0) {
+    StageState vp = engine.State(d, "viewpoints");
+    unsigned long long n = Hdf5Rows(vp.output_path, "/viewpoints/positions");
+    unsigned long long size = (n + chunks - 1) / chunks, start = chunk * size;
+    if (start >= n) {
+      std::printf("%s %s chunk %d/%d empty (%llu viewpoints)\n", dataset.c_str(), stage.c_str(),
+                  chunk, chunks, n);
+      return 0;
+    }
+    opt.extra = {"--range_start", std::to_string(start), "--range_size", std::to_string(size)};
+    std::string out = (chunk_dir / ("chunk-" + std::to_string(chunk) + ".h5")).string();
+    std::string log = (chunk_dir / ("chunk-" + std::to_string(chunk) + ".log")).string();
+    std::vector<std::string> argv = engine.StageArgv(d, stage, out, opt);
+    ProcessResult r = RunToLog(argv, log, chunk_dir.string());
+    if (r.exit_code != 0) {
+      std::string line = ErrorLine(log);
+      std::string kept = engine.RecordFailure(d, stage, s, log, r.exit_code, line);
+      std::fprintf(stderr, "%s %s chunk %d FAILED (exit %d: %s) log %s\n", dataset.c_str(),
+                   stage.c_str(), chunk, r.exit_code, line.c_str(), kept.c_str());
+      return 1;
+    }
+    std::printf("%s %s chunk %d/%d done: viewpoints [%llu, %llu)\n", dataset.c_str(), stage.c_str(),
+                chunk, chunks, start, std::min(n, start + size));
+    return 0;
+  }
+  FileLock lock((fs::path(engine.StageDir(stage)) / (".lock-" + s.key)).string());
+  std::string list;
+  for (int i = 0; i < merge_chunks; ++i) {
+    fs::path f = chunk_dir / ("chunk-" + std::to_string(i) + ".h5");
+    if (fs::exists(f)) list += (list.empty() ? "" : ",") + f.string();
+  }
+  std::string tmp = engine.NewTempDir(stage, s.key);
+  std::string log = (fs::path(tmp) / "log.txt").string();
+  {
+    std::ofstream l(log);
+    for (int i = 0; i < merge_chunks; ++i) {
+      std::ifstream c(chunk_dir / ("chunk-" + std::to_string(i) + ".log"));
+      if (c) l << "# chunk " << i << "\n" << c.rdbuf() << "\n";
+    }
+  }
+  opt.extra = {"--merge", list};
+  std::vector<std::string> argv =
+      engine.StageArgv(d, stage, (fs::path(tmp) / OutputName(stage)).string(), opt);
+  auto t0 = std::chrono::steady_clock::now();
+  ProcessResult r = RunToLog(argv, log, tmp);
+  double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  std::error_code ec;
+  if (r.exit_code != 0 || !fs::exists(fs::path(tmp) / OutputName(stage))) {
+    std::string line = ErrorLine(log);
+    std::string kept = engine.RecordFailure(d, stage, s, log, r.exit_code, line);
+    fs::remove_all(tmp, ec);
+    std::fprintf(stderr, "%s %s merge FAILED (exit %d: %s) log %s\n", dataset.c_str(),
+                 stage.c_str(), r.exit_code, line.c_str(), kept.c_str());
+    return 1;
+  }
+  engine.Promote(d, stage, s, tmp, seconds, argv);
+  engine.memo().Save();
+  fs::remove_all(chunk_dir, ec);
+  std::printf("%s %s ran (merged %d chunks)\n", dataset.c_str(), stage.c_str(), merge_chunks);
+  return 0;
+}
+
+}  // namespace viewtour::runner

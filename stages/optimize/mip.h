@@ -21,6 +21,9 @@ struct MipOptions {
   const Solution* warm_start = nullptr;  // a feasible solution CBC starts from (not owned)
   uint64_t seed = 1;             // CBC's random seed
   bool verbose = false;          // CBC's own log on stderr
+  double relative_gap = 0;       // stop when (F - bound) / F <= this (0: prove the optimum)
+  bool cbc_cuts = true;          // CBC's general cuts (Gomory, probing, ...) besides subtour cuts
+  double bound_time_share = 0.5; // bound: share of time_limit_s for the LP cutting loop
 };
 
 struct MipResult {

@@ -1,0 +1,353 @@
+// GA, greedy and the stage on synthetic instances: feasibility, agreement with the evaluator,
+// the optimum on tiny instances (brute force, and CBC when it proves optimality), determinism
+// across thread counts, and clear errors on bad input.
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <sstream>
+
+#include <gtest/gtest.h>
+#include <tbb/global_control.h>
+
+#include "common/artifacts.h"
+#include "common/error.h"
+#include "common/instance.h"
+#include "stages/optimize/ga.h"
+#include "stages/optimize/mip.h"
+
+namespace viewtour {
+namespace {
+namespace fs = std::filesystem;
+
+struct Synthetic {
+  ViewpointsData vp;
+  VisibilityData vis;
+  GraphData graph;
+};
+
+// n viewpoints in a 60 x 60 x 20 m box, edges within `radius` (energies per SPEC §2.4, so
+// asymmetric), A directions, m samples seen by each pose with probability `p_see`, K = 4.
+Synthetic MakeSynthetic(uint64_t seed, uint32_t n, uint32_t A, uint32_t m, double radius = 40,
+                        double p_see = 0.3) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> U(0, 1);
+  Synthetic s;
+  for (uint32_t k = 0; k < n; ++k) {
+    s.vp.positions.push_back(k == 0 ? 0 : 60 * U(rng));
+    s.vp.positions.push_back(k == 0 ? 0 : 60 * U(rng));
+    s.vp.positions.push_back(k == 0 ? 2 : 5 + 20 * U(rng));
+  }
+  s.vp.mandatory = {0};
+  for (uint32_t a = 0; a < A; ++a) {
+    s.vp.directions.insert(s.vp.directions.end(), {1, 0, 0});
+    s.vp.yaw_deg.push_back(static_cast<float>(360.0 * a / A));
+    s.vp.pitch_deg.push_back(-45);
+  }
+  const uint32_t K = 4;
+  s.vis.num_viewpoints = n;
+  s.vis.num_directions = A;
+  s.vis.num_samples = m;
+  s.vis.pose_ptr = {0};
+  std::vector<uint32_t> count(m, 0);
+  for (uint32_t p = 0; p < n * A; ++p) {
+    for (uint32_t l = 0; l < m; ++l) {
+      if (U(rng) < p_see) {
+        s.vis.sample.push_back(l);
+        s.vis.hemi.push_back(static_cast<uint32_t>(1 + rng() % ((1u << K) - 1)));
+        ++count[l];
+      }
+    }
+    s.vis.pose_ptr.push_back(s.vis.sample.size());
+  }
+  for (uint32_t h = 0; h < K; ++h) {
+    s.vis.hemi_directions.insert(s.vis.hemi_directions.end(), {0, 0, 1});
+    s.vis.hemi_gamma.push_back(static_cast<float>(std::cos(0.3 * h)));
+  }
+  s.vis.view_count = count;
+  for (uint32_t l = 0; l < m; ++l) s.vis.constrained.push_back(count[l] >= 3);
+  s.vis.min_views = 3;
+  s.graph.src_ptr = {0};
+  auto P = [&](uint32_t k, int c) { return s.vp.positions[3 * k + c]; };
+  for (uint32_t i = 0; i < n; ++i) {
+    for (uint32_t j = 0; j < n; ++j) {
+      if (i == j) continue;
+      double dx = P(j, 0) - P(i, 0), dy = P(j, 1) - P(i, 1), dz = P(j, 2) - P(i, 2);
+      double d = std::sqrt(dx * dx + dy * dy + dz * dz);
+      if (d > radius && i != 0 && j != 0) continue;
+      s.graph.dst.push_back(j);
+      s.graph.energy.push_back(20 * d + 119 * std::max(dz, 0.0) + 166 * std::max(-dz, 0.0));
+      s.graph.length.push_back(d);
+    }
+    s.graph.src_ptr.push_back(s.graph.dst.size());
+  }
+  s.graph.via_ptr.assign(s.graph.dst.size() + 1, 0);
+  s.graph.kept.assign(n, 1);
+  return s;
+}
+
+Instance Build(const Synthetic& s) { return BuildInstance(s.vp, s.vis, s.graph); }
+
+// Exact optimum by enumeration: every photo set (n*A <= 20 poses), with the cheapest tour
+// through its viewpoints from a Held-Karp table over all viewpoint subsets.
+double BruteForceOptimum(const Instance& in) {
+  const uint32_t n = in.num_viewpoints, A = in.num_directions, P = n * A;
+  EXPECT_LE(P, 20u);
+  const uint32_t others = n - 1, full = 1u << others;
+  const double inf = std::numeric_limits<double>::infinity();
+  // dp[S][j]: cheapest path 0 -> ... -> j visiting exactly S (bits over viewpoints 1..n-1), j in S.
+  std::vector<double> dp(static_cast<size_t>(full) * others, inf);
+  for (uint32_t j = 0; j < others; ++j) dp[(1u << j) * others + j] = in.EdgeEnergy(0, j + 1);
+  for (uint32_t S = 1; S < full; ++S) {
+    for (uint32_t j = 0; j < others; ++j) {
+      double base = dp[static_cast<size_t>(S) * others + j];
+      if (!(S >> j & 1u) || std::isinf(base)) continue;
+      for (uint32_t k = 0; k < others; ++k) {
+        if (S >> k & 1u) continue;
+        double e = in.EdgeEnergy(j + 1, k + 1);
+        size_t idx = static_cast<size_t>(S | (1u << k)) * others + k;
+        dp[idx] = std::min(dp[idx], base + e);
+      }
+    }
+  }
+  std::vector<double> tour(full, inf);
+  tour[0] = 0;
+  for (uint32_t S = 1; S < full; ++S)
+    for (uint32_t j = 0; j < others; ++j)
+      if (S >> j & 1u) tour[S] = std::min(tour[S], dp[static_cast<size_t>(S) * others + j] + in.EdgeEnergy(j + 1, 0));
+  double best = inf;
+  uint32_t kappa = static_cast<uint32_t>(in.min_views);
+  std::vector<uint32_t> count(in.num_samples), mask(in.num_samples);
+  for (uint32_t Z = 0; Z < (1u << P); ++Z) {
+    std::fill(count.begin(), count.end(), 0);
+    std::fill(mask.begin(), mask.end(), 0);
+    uint32_t Y = 0;
+    for (uint32_t p = 0; p < P; ++p) {
+      if (!(Z >> p & 1u)) continue;
+      if (p / A > 0) Y |= 1u << (p / A - 1);
+      for (uint64_t e = in.pose_ptr[p]; e < in.pose_ptr[p + 1]; ++e) {
+        ++count[in.pose_sample[e]];
+        mask[in.pose_sample[e]] |= in.pose_hemi[e];
+      }
+    }
+    bool ok = true;
+    for (uint32_t l = 0; l < in.num_samples && ok; ++l) ok = !in.constrained[l] || count[l] >= kappa;
+    if (!ok || std::isinf(tour[Y])) continue;
+    double c = 0;
+    for (uint32_t l = 0; l < in.num_samples; ++l)
+      for (uint32_t h = 0; h < in.num_hemi; ++h)
+        if (mask[l] >> h & 1u) c += in.gamma[h];
+    best = std::min(best, Fitness(in, tour[Y], c, __builtin_popcount(Z)));
+  }
+  return best;
+}
+
+GaOptions Preset(const std::string& name, uint64_t seed) {
+  GaOptions o = GaPreset(name);
+  o.seed = seed;
+  return o;
+}
+
+TEST(Ga, RunningFiguresAgreeWithEvaluator) {
+  Instance in = Build(MakeSynthetic(7, 40, 6, 80, 30, 0.08));
+  for (const char* preset : {"default", "paper"}) {
+    GaOptions o = Preset(preset, 3);
+    o.generations = std::min(o.generations, 15);
+    SolveResult r = RunGa(in, o);
+    Evaluation ev = Evaluate(in, r.solution);
+    EXPECT_TRUE(ev.feasible) << preset << ": " << (ev.violations.empty() ? "" : ev.violations[0]);
+    EXPECT_NEAR(r.internal_fitness, ev.fitness, 1e-9) << preset;
+    ASSERT_GE(r.history.size(), 8u);
+    // The best F of the last history row is the returned solution's F.
+    EXPECT_NEAR(r.history[r.history.size() - 3], ev.fitness, 1e-9) << preset;
+  }
+  SolveResult g = RunGreedy(in);
+  Evaluation ev = Evaluate(in, g.solution);
+  EXPECT_TRUE(ev.feasible);
+  EXPECT_NEAR(g.internal_fitness, ev.fitness, 1e-9);
+}
+
+TEST(Ga, ReachesTheOptimumOnTinyInstances) {
+  for (uint64_t inst = 1; inst <= 3; ++inst) {
+    Instance in = Build(MakeSynthetic(100 + inst, 8, 2, 12, 100, 0.35));
+    ASSERT_TRUE(InfeasibilityReasons(in).empty());
+    double opt = BruteForceOptimum(in);
+    ASSERT_TRUE(std::isfinite(opt)) ;
+    for (uint64_t seed = 1; seed <= 5; ++seed) {
+      SolveResult r = RunGa(in, Preset("default", seed));
+      Evaluation ev = Evaluate(in, r.solution);
+      EXPECT_TRUE(ev.feasible);
+      EXPECT_NEAR(ev.fitness, opt, 1e-9) << "instance " << inst << " seed " << seed;
+      SolveResult p = RunGa(in, Preset("paper", seed));
+      Evaluation pe = Evaluate(in, p.solution);
+      EXPECT_TRUE(pe.feasible);
+      EXPECT_GE(pe.fitness, opt - 1e-9);
+    }
+    Evaluation ge = Evaluate(in, RunGreedy(in).solution);
+    EXPECT_TRUE(ge.feasible);
+    EXPECT_GE(ge.fitness, opt - 1e-9);
+  }
+}
+
+// Against CBC on instances too large for enumeration (<= 15 viewpoints), when it proves optimality.
+TEST(Ga, MatchesCbcProvenOptimum) {
+  int compared = 0;
+  for (uint64_t inst = 1; inst <= 2; ++inst) {
+    Instance in = Build(MakeSynthetic(200 + inst, 14, 4, 30, 30, 0.2));
+    if (!InfeasibilityReasons(in).empty()) continue;
+    MipOptions m;
+    m.time_limit_s = 60;
+    MipResult exact = SolveMip(in, m);
+    if (exact.status != "optimal") continue;
+    ++compared;
+    for (uint64_t seed = 1; seed <= 5; ++seed) {
+      Evaluation ev = Evaluate(in, RunGa(in, Preset("default", seed)).solution);
+      EXPECT_TRUE(ev.feasible);
+      EXPECT_NEAR(ev.fitness, exact.objective, 1e-9) << "instance " << inst << " seed " << seed;
+      Evaluation pe = Evaluate(in, RunGa(in, Preset("paper", seed)).solution);
+      EXPECT_GE(pe.fitness, exact.objective - 1e-9);
+    }
+    EXPECT_GE(Evaluate(in, RunGreedy(in).solution).fitness, exact.objective - 1e-9);
+  }
+  if (compared == 0) GTEST_SKIP() << "SolveMip proved no optimum here (not available yet?)";
+}
+
+TEST(Ga, SameSeedSameSolutionForAnyThreadCount) {
+  Instance in = Build(MakeSynthetic(11, 40, 6, 80, 30, 0.08));
+  GaOptions o = Preset("default", 5);
+  o.generations = 10;
+  o.stagnation = 0;
+  Solution one, two;
+  {
+    tbb::global_control c(tbb::global_control::max_allowed_parallelism, 1);
+    one = RunGa(in, o).solution;
+  }
+  {
+    tbb::global_control c(tbb::global_control::max_allowed_parallelism, 2);
+    two = RunGa(in, o).solution;
+  }
+  EXPECT_EQ(one.tour, two.tour);
+  EXPECT_EQ(one.photos, two.photos);
+}
+
+// ---- The stage as a process.
+
+fs::path TempDir() {
+  fs::path dir = fs::temp_directory_path() / ("viewtour_optimize_test_" + std::to_string(getpid()));
+  fs::create_directories(dir);
+  return dir;
+}
+
+struct Files {
+  std::string vp, vis, graph;
+};
+
+Files WriteArtifacts(const Synthetic& s, const fs::path& dir, const std::string& tag) {
+  Files f{(dir / (tag + "_viewpoints.h5")).string(), (dir / (tag + "_visibility.h5")).string(),
+          (dir / (tag + "_graph.h5")).string()};
+  ArtifactHeader h;
+  h.producer = "optimize_test";
+  WriteViewpoints(f.vp, h, s.vp);
+  h.inputs = nlohmann::json::array({InputEntry("viewpoints", f.vp)});
+  WriteVisibility(f.vis, h, s.vis);
+  WriteGraph(f.graph, h, s.graph);
+  return f;
+}
+
+// Runs a command; returns its exit status, with stderr+stdout in *output.
+int RunCommand(const std::string& command, std::string* output) {
+  std::string full = command + " 2>&1";
+  FILE* pipe = popen(full.c_str(), "r");
+  std::string text;
+  char buffer[4096];
+  size_t got;
+  while ((got = fread(buffer, 1, sizeof buffer, pipe)) > 0) text.append(buffer, got);
+  int status = pclose(pipe);
+  if (output) *output = text;
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+std::string Bytes(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+std::string Args(const Files& f) {
+  return std::string(VIEWTOUR_OPTIMIZE_EXE) + " --viewpoints " + f.vp + " --visibility " + f.vis +
+         " --graph " + f.graph;
+}
+
+TEST(Stage, ThreadsOneAndTwoGiveIdenticalFilesAndEvaluateAgrees) {
+  fs::path dir = TempDir();
+  Files f = WriteArtifacts(MakeSynthetic(21, 30, 4, 60, 30, 0.1), dir, "a");
+  std::string out;
+  for (const char* solver : {"ga", "greedy"}) {
+    std::string s1 = (dir / (std::string(solver) + "1.h5")).string();
+    std::string s2 = (dir / (std::string(solver) + "2.h5")).string();
+    std::string common = "SOURCE_DATE_EPOCH=1700000000 " + Args(f) + " --solver " + solver +
+                         " --generations 12 --seed 4 --log_level warn";
+    ASSERT_EQ(RunCommand(common + " --threads 1 --output " + s1, &out), 0) << out;
+    ASSERT_EQ(RunCommand(common + " --threads 2 --output " + s2, &out), 0) << out;
+    EXPECT_EQ(Bytes(s1), Bytes(s2)) << solver;
+    ASSERT_EQ(RunCommand(Args(f) + " --evaluate " + s1, &out), 0) << out;
+    EXPECT_NE(out.find("feasible: yes"), std::string::npos) << out;
+    SolutionData d = ReadSolution(s1);
+    EXPECT_TRUE(d.feasible);
+    EXPECT_EQ(d.solver, solver);
+    EXPECT_GT(d.E_norm, 0);
+    if (std::string(solver) == "ga") {
+      EXPECT_EQ(d.history.size() % 4, 0u);
+      EXPECT_GE(d.history.size(), 8u);
+    }
+  }
+  fs::remove_all(dir);
+}
+
+TEST(Stage, BadInputsGetClearErrors) {
+  fs::path dir = TempDir();
+  std::string out;
+  Synthetic s = MakeSynthetic(31, 12, 3, 20, 30, 0.3);
+  Files a = WriteArtifacts(s, dir, "a");
+  Synthetic other = s;
+  other.vp.positions[3] += 1;
+  Files b = WriteArtifacts(other, dir, "b");
+  // Mismatched: graph made from another viewpoints file.
+  Files mixed{a.vp, a.vis, b.graph};
+  EXPECT_EQ(RunCommand(Args(mixed) + " --output " + (dir / "x.h5").string(), &out), 3);
+  EXPECT_NE(out.find("was made from a different viewpoints file"), std::string::npos) << out;
+  EXPECT_FALSE(fs::exists(dir / "x.h5"));
+  // A mandatory viewpoint that the graph drops.
+  Synthetic dropped = s;
+  dropped.vp.mandatory = {0, 5};
+  dropped.graph.kept[5] = 0;
+  Files c = WriteArtifacts(dropped, dir, "c");
+  EXPECT_EQ(RunCommand(Args(c) + " --output " + (dir / "x.h5").string(), &out), 3);
+  EXPECT_NE(out.find("mandatory viewpoint 5 is dropped"), std::string::npos) << out;
+  // A constrained sample whose poses are at viewpoints no tour can reach (strict adjacency:
+  // viewpoints 1 and 2 only linked to each other).
+  Synthetic cut = MakeSynthetic(32, 6, 2, 8, 30, 0.0);
+  cut.vis.pose_ptr = {0, 0, 0, 1, 2, 3, 4, 4, 4, 4, 4, 4, 4};
+  cut.vis.sample = {0, 0, 0, 0};
+  cut.vis.hemi = {1, 1, 1, 1};
+  cut.vis.view_count = {4, 0, 0, 0, 0, 0, 0, 0};
+  cut.vis.constrained = {1, 0, 0, 0, 0, 0, 0, 0};
+  cut.graph.src_ptr = {0, 3, 4, 5, 6, 7, 8};
+  cut.graph.dst = {3, 4, 5, 2, 1, 0, 0, 0};
+  cut.graph.energy = {1, 1, 1, 1, 1, 1, 1, 1};
+  cut.graph.length = cut.graph.energy;
+  cut.graph.via_ptr.assign(9, 0);
+  Files d = WriteArtifacts(cut, dir, "d");
+  EXPECT_EQ(RunCommand(Args(d) + " --output " + (dir / "x.h5").string(), &out), 3);
+  EXPECT_NE(out.find("cannot get 3 views"), std::string::npos) << out;
+  EXPECT_NE(out.find("0 (0)"), std::string::npos) << out;
+  fs::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace viewtour

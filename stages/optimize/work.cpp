@@ -1,0 +1,695 @@
+// The working state and the operators shared by the GA and the greedy baseline.
+#include "stages/optimize/work.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace viewtour {
+namespace {
+constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr double kEps = 1e-12;
+constexpr double kPenaltyPerMissingView = 10.0;
+
+uint64_t SplitMix(uint64_t x) {
+  x += 0x9e3779b97f4a7c15ull;
+  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ull;
+  x = (x ^ (x >> 27)) * 0x94d049bb133111ebull;
+  return x ^ (x >> 31);
+}
+}  // namespace
+
+Rng MakeRng(uint64_t seed, uint64_t a, uint64_t b) {
+  return Rng(SplitMix(SplitMix(SplitMix(seed) ^ a) ^ (b * 0x2545f4914f6cdd1dull)));
+}
+
+Helpers::Helpers(const Instance& instance, int neighbours) : in(&instance) {
+  const Instance& I = instance;
+  seeing_dirs.assign(I.num_viewpoints, 0);
+  out_nbr.resize(I.num_viewpoints);
+  in_nbr.resize(I.num_viewpoints);
+  for (uint32_t k = 0; k < I.num_viewpoints; ++k) {
+    if (!I.usable[k]) continue;
+    usable_list.push_back(k);
+    for (uint32_t a = 0; a < I.num_directions; ++a) {
+      uint64_t p = static_cast<uint64_t>(k) * I.num_directions + a;
+      if (I.pose_ptr[p + 1] > I.pose_ptr[p]) seeing_dirs[k] |= 1ull << a;
+    }
+    auto cheapest = [&](const std::vector<uint64_t>& ptr, const std::vector<uint32_t>& nbr,
+                        const std::vector<double>& energy) {
+      std::vector<std::pair<double, uint32_t>> list;
+      for (uint64_t e = ptr[k]; e < ptr[k + 1]; ++e)
+        if (I.usable[nbr[e]]) list.push_back({energy[e], nbr[e]});
+      std::sort(list.begin(), list.end());
+      if (static_cast<int>(list.size()) > neighbours) list.resize(neighbours);
+      std::vector<uint32_t> out;
+      for (auto& [e, j] : list) out.push_back(j);
+      return out;
+    };
+    out_nbr[k] = cheapest(I.out_ptr, I.out_dst, I.out_energy);
+    in_nbr[k] = cheapest(I.in_ptr, I.in_src, I.in_energy);
+  }
+}
+
+Work::Work(const Helpers& helpers) : h_(helpers), in_(*helpers.in) {
+  pos_.assign(in_.num_viewpoints, -1);
+  mask_.assign(in_.num_viewpoints, 0);
+  count_.assign(in_.num_samples, 0);
+  hcount_.assign(static_cast<size_t>(in_.num_samples) * in_.num_hemi, 0);
+}
+
+void Work::Load(const Individual& ind) {
+  for (uint32_t k : touched_) mask_[k] = 0;
+  for (uint32_t k : tour_) pos_[k] = -1;
+  touched_.clear();
+  std::fill(count_.begin(), count_.end(), 0);
+  std::fill(hcount_.begin(), hcount_.end(), 0);
+  coverage_ = 0;
+  photos_ = 0;
+  deficit_ = 0;
+  const uint32_t kappa = static_cast<uint32_t>(in_.min_views);
+  for (uint32_t l = 0; l < in_.num_samples; ++l)
+    if (in_.constrained[l]) deficit_ += kappa;
+  log_.clear();
+  tour_ = ind.tour;
+  if (tour_.empty()) tour_.push_back(0);
+  RebuildPositions();
+  energy_ = RecomputeEnergy();
+  for (size_t i = 0; i < tour_.size(); ++i) {
+    uint64_t m = i < ind.mask.size() ? ind.mask[i] : 0;
+    while (m) {
+      uint32_t a = static_cast<uint32_t>(__builtin_ctzll(m));
+      m &= m - 1;
+      AddPose(tour_[i] * in_.num_directions + a, false);
+    }
+  }
+}
+
+double Work::RecomputeEnergy() const {
+  double e = 0;
+  if (tour_.size() < 2) return 0;
+  for (size_t i = 0; i < tour_.size(); ++i) e += Edge(tour_[i], tour_[(i + 1) % tour_.size()]);
+  return e;
+}
+
+void Work::RebuildPositions() {
+  for (size_t i = 0; i < tour_.size(); ++i) pos_[tour_[i]] = static_cast<int32_t>(i);
+}
+
+Individual Work::Export() const {
+  Individual ind;
+  ind.tour = tour_;
+  ind.mask.resize(tour_.size());
+  for (size_t i = 0; i < tour_.size(); ++i) ind.mask[i] = mask_[tour_[i]];
+  ind.fitness = Fitness();
+  ind.deficit = deficit_;
+  ind.penalized = Penalized();
+  return ind;
+}
+
+Solution Work::ToSolution() const {
+  Solution s;
+  s.tour = tour_;
+  for (uint32_t k : tour_) {
+    uint64_t m = mask_[k];
+    while (m) {
+      uint32_t a = static_cast<uint32_t>(__builtin_ctzll(m));
+      m &= m - 1;
+      s.photos.push_back({k, static_cast<uint16_t>(a)});
+    }
+  }
+  return s;
+}
+
+double Work::Fitness() const { return viewtour::Fitness(in_, energy_, coverage_, static_cast<double>(photos_)); }
+
+double Work::Penalized() const {
+  long long missing = deficit_;
+  for (uint32_t k : in_.mandatory_list)
+    if (pos_[k] < 0) missing += 1;
+  for (uint32_t k : tour_)
+    if (k != 0 && mask_[k] == 0) missing += 1;
+  double f = Fitness();
+  if (!std::isfinite(f)) f = 1e6;
+  return f + kPenaltyPerMissingView * static_cast<double>(missing);
+}
+
+void Work::AddPose(uint32_t pose, bool log) {
+  const uint32_t k = pose / in_.num_directions, a = pose % in_.num_directions;
+  if (mask_[k] >> a & 1ull) return;
+  if (mask_[k] == 0) touched_.push_back(k);
+  mask_[k] |= 1ull << a;
+  ++photos_;
+  const uint32_t K = in_.num_hemi;
+  const int kappa = in_.min_views;
+  for (uint64_t e = in_.pose_ptr[pose]; e < in_.pose_ptr[pose + 1]; ++e) {
+    uint32_t l = in_.pose_sample[e];
+    if (in_.constrained[l] && count_[l] < kappa) --deficit_;
+    ++count_[l];
+    uint32_t m = in_.pose_hemi[e];
+    uint16_t* hc = &hcount_[static_cast<size_t>(l) * K];
+    while (m) {
+      uint32_t h = static_cast<uint32_t>(__builtin_ctz(m));
+      m &= m - 1;
+      if (hc[h]++ == 0) coverage_ += static_cast<double>(in_.gamma[h]);
+    }
+  }
+  if (log) log_.push_back({kAdd, pose, 0});
+}
+
+void Work::RemovePose(uint32_t pose, bool log) {
+  const uint32_t k = pose / in_.num_directions, a = pose % in_.num_directions;
+  if (!(mask_[k] >> a & 1ull)) return;
+  mask_[k] &= ~(1ull << a);
+  --photos_;
+  const uint32_t K = in_.num_hemi;
+  const int kappa = in_.min_views;
+  for (uint64_t e = in_.pose_ptr[pose]; e < in_.pose_ptr[pose + 1]; ++e) {
+    uint32_t l = in_.pose_sample[e];
+    --count_[l];
+    if (in_.constrained[l] && count_[l] < kappa) ++deficit_;
+    uint32_t m = in_.pose_hemi[e];
+    uint16_t* hc = &hcount_[static_cast<size_t>(l) * K];
+    while (m) {
+      uint32_t h = static_cast<uint32_t>(__builtin_ctz(m));
+      m &= m - 1;
+      if (--hc[h] == 0) coverage_ -= static_cast<double>(in_.gamma[h]);
+    }
+  }
+  if (log) log_.push_back({kRemove, pose, 0});
+}
+
+void Work::InsertRaw(uint32_t k, size_t position, bool log) {
+  const size_t s = tour_.size();
+  if (position < 1) position = 1;
+  if (position > s) position = s;
+  uint32_t pred = tour_[position - 1], succ = tour_[position % s];
+  if (s == 1) {
+    energy_ = Edge(0, k) + Edge(k, 0);
+  } else {
+    energy_ += Edge(pred, k) + Edge(k, succ) - Edge(pred, succ);
+  }
+  tour_.insert(tour_.begin() + static_cast<std::ptrdiff_t>(position), k);
+  for (size_t i = position; i < tour_.size(); ++i) pos_[tour_[i]] = static_cast<int32_t>(i);
+  if (log) log_.push_back({kInsert, k, static_cast<uint32_t>(position)});
+}
+
+void Work::EraseRaw(uint32_t k, bool log) {
+  const size_t s = tour_.size();
+  const size_t p = static_cast<size_t>(pos_[k]);
+  uint32_t pred = tour_[p - 1], succ = tour_[(p + 1) % s];
+  if (s == 2) {
+    energy_ = 0;
+  } else {
+    energy_ += Edge(pred, succ) - Edge(pred, k) - Edge(k, succ);
+  }
+  tour_.erase(tour_.begin() + static_cast<std::ptrdiff_t>(p));
+  pos_[k] = -1;
+  for (size_t i = p; i < tour_.size(); ++i) pos_[tour_[i]] = static_cast<int32_t>(i);
+  if (log) log_.push_back({kErase, k, static_cast<uint32_t>(p)});
+}
+
+void Work::AddPhoto(uint32_t k, uint32_t a) { AddPose(k * in_.num_directions + a, true); }
+void Work::RemovePhoto(uint32_t k, uint32_t a) { RemovePose(k * in_.num_directions + a, true); }
+void Work::InsertAt(uint32_t k, size_t position) { InsertRaw(k, position, true); }
+
+void Work::RemoveViewpoint(uint32_t k) {
+  uint64_t m = mask_[k];
+  while (m) {
+    uint32_t a = static_cast<uint32_t>(__builtin_ctzll(m));
+    m &= m - 1;
+    RemovePhoto(k, a);
+  }
+  if (pos_[k] > 0) EraseRaw(k, true);
+}
+
+void Work::Rollback(size_t checkpoint) {
+  while (log_.size() > checkpoint) {
+    Entry e = log_.back();
+    log_.pop_back();
+    switch (e.op) {
+      case kAdd: RemovePose(e.a, false); break;
+      case kRemove: AddPose(e.a, false); break;
+      case kInsert: EraseRaw(e.a, false); break;
+      case kErase: InsertRaw(e.a, e.b, false); break;
+    }
+  }
+}
+
+double Work::CoverageGain(uint32_t pose) const {
+  const uint32_t K = in_.num_hemi;
+  double gain = 0;
+  for (uint64_t e = in_.pose_ptr[pose]; e < in_.pose_ptr[pose + 1]; ++e) {
+    uint32_t l = in_.pose_sample[e], m = in_.pose_hemi[e];
+    const uint16_t* hc = &hcount_[static_cast<size_t>(l) * K];
+    while (m) {
+      uint32_t h = static_cast<uint32_t>(__builtin_ctz(m));
+      m &= m - 1;
+      if (hc[h] == 0) gain += static_cast<double>(in_.gamma[h]);
+    }
+  }
+  return gain;
+}
+
+double Work::CoverageLoss(uint32_t pose) const {
+  const uint32_t K = in_.num_hemi;
+  double loss = 0;
+  for (uint64_t e = in_.pose_ptr[pose]; e < in_.pose_ptr[pose + 1]; ++e) {
+    uint32_t l = in_.pose_sample[e], m = in_.pose_hemi[e];
+    const uint16_t* hc = &hcount_[static_cast<size_t>(l) * K];
+    while (m) {
+      uint32_t h = static_cast<uint32_t>(__builtin_ctz(m));
+      m &= m - 1;
+      if (hc[h] == 1) loss += static_cast<double>(in_.gamma[h]);
+    }
+  }
+  return loss;
+}
+
+int Work::DeficitHelp(uint32_t pose) const {
+  int help = 0;
+  for (uint64_t e = in_.pose_ptr[pose]; e < in_.pose_ptr[pose + 1]; ++e) {
+    uint32_t l = in_.pose_sample[e];
+    if (in_.constrained[l] && count_[l] < in_.min_views) ++help;
+  }
+  return help;
+}
+
+bool Work::RemovalKeepsFeasible(uint32_t pose) const {
+  for (uint64_t e = in_.pose_ptr[pose]; e < in_.pose_ptr[pose + 1]; ++e) {
+    uint32_t l = in_.pose_sample[e];
+    if (in_.constrained[l] && count_[l] <= in_.min_views) return false;
+  }
+  return true;
+}
+
+double Work::CheapestInsertion(uint32_t k, size_t* position) const {
+  double best = kInf;
+  size_t best_pos = SIZE_MAX;
+  const size_t s = tour_.size();
+  if (s == 1) {
+    double e = Edge(0, k) + Edge(k, 0);
+    if (std::isfinite(e)) {
+      best = e;
+      best_pos = 1;
+    }
+  } else {
+    for (uint64_t e = in_.in_ptr[k]; e < in_.in_ptr[k + 1]; ++e) {
+      uint32_t pred = in_.in_src[e];
+      if (pos_[pred] < 0) continue;
+      size_t p = static_cast<size_t>(pos_[pred]);
+      uint32_t succ = tour_[(p + 1) % s];
+      double out = Edge(k, succ);
+      if (!std::isfinite(out)) continue;
+      double delta = in_.in_energy[e] + out - Edge(pred, succ);
+      if (delta < best - kEps || (delta <= best + kEps && p + 1 < best_pos)) {
+        best = delta;
+        best_pos = p + 1;
+      }
+    }
+  }
+  if (position) *position = best_pos;
+  return best;
+}
+
+double Work::RemovalDelta(uint32_t k) const {
+  if (pos_[k] <= 0) return kInf;
+  const size_t s = tour_.size(), p = static_cast<size_t>(pos_[k]);
+  uint32_t pred = tour_[p - 1], succ = tour_[(p + 1) % s];
+  if (s == 2) return -energy_;
+  return Edge(pred, succ) - Edge(pred, k) - Edge(k, succ);
+}
+
+double Work::BestAddScore(uint32_t pose) const {
+  return 1e3 * DeficitHelp(pose) + in_.weights.w_c * CoverageGain(pose) / in_.C_max;
+}
+
+void Work::Repair(Rng* rng, bool allow_insert) {
+  const uint32_t A = in_.num_directions;
+  // Mandatory viewpoints on the tour.
+  for (uint32_t k : in_.mandatory_list) {
+    if (pos_[k] >= 0) continue;
+    size_t p;
+    if (std::isfinite(CheapestInsertion(k, &p))) InsertAt(k, p);
+  }
+  // Every visited viewpoint but the start needs a photo.
+  for (size_t i = 1; i < tour_.size(); ++i) {
+    uint32_t k = tour_[i];
+    if (mask_[k]) continue;
+    uint64_t m = h_.seeing_dirs[k];
+    double best = -kInf;
+    uint32_t best_a = 0;
+    while (m) {
+      uint32_t a = static_cast<uint32_t>(__builtin_ctzll(m));
+      m &= m - 1;
+      double s = BestAddScore(k * A + a);
+      if (s > best) best = s, best_a = a;
+    }
+    AddPhoto(k, best_a);  // direction 0 when nothing is seen (keeps the tour feasible)
+  }
+  if (deficit_ == 0) return;
+  std::vector<uint32_t> deficient;
+  for (uint32_t l = 0; l < in_.num_samples; ++l)
+    if (in_.constrained[l] && count_[l] < in_.min_views) deficient.push_back(l);
+  if (rng) std::shuffle(deficient.begin(), deficient.end(), *rng);
+  for (uint32_t l : deficient) {
+    while (count_[l] < in_.min_views) {
+      // 1. A new direction at a visited viewpoint.
+      double best = -kInf;
+      uint32_t best_pose = UINT32_MAX;
+      for (uint64_t e = in_.sample_ptr[l]; e < in_.sample_ptr[l + 1]; ++e) {
+        uint32_t p = in_.sample_pose[e], k = p / A;
+        if (pos_[k] < 0 || (mask_[k] >> (p % A) & 1ull)) continue;
+        double s = BestAddScore(p);
+        if (s > best) best = s, best_pose = p;
+      }
+      if (best_pose != UINT32_MAX) {
+        AddPose(best_pose, true);
+        continue;
+      }
+      if (!allow_insert) break;
+      // 2. Insert the viewpoint of cheapest energy increment that can see l.
+      double best_e = kInf, best_s = -kInf;
+      size_t best_pos = SIZE_MAX;
+      for (uint64_t e = in_.sample_ptr[l]; e < in_.sample_ptr[l + 1]; ++e) {
+        uint32_t p = in_.sample_pose[e], k = p / A;
+        if (pos_[k] >= 0 || !in_.usable[k]) continue;
+        size_t at;
+        double d = CheapestInsertion(k, &at);
+        if (!std::isfinite(d)) continue;
+        double s = BestAddScore(p);
+        if (d < best_e - kEps || (d <= best_e + kEps && s > best_s)) {
+          best_e = d, best_s = s, best_pose = p, best_pos = at;
+        }
+      }
+      if (best_pose == UINT32_MAX) break;
+      InsertAt(best_pose / A, best_pos);
+      AddPose(best_pose, true);
+    }
+  }
+}
+
+bool Work::TourLocalSearch() {
+  const size_t s = tour_.size();
+  log_.clear();
+  if (s < 3) return false;
+  std::vector<uint32_t>& t = tour_;
+  auto E = [&](uint32_t i, uint32_t j) { return Edge(i, j); };
+  bool changed_any = false;
+  std::vector<double> fwd(s), bwd(s);
+  std::vector<int> bwd_inf(s);
+  auto prefix = [&]() {
+    fwd[0] = bwd[0] = 0;
+    bwd_inf[0] = 0;
+    for (size_t r = 0; r + 1 < s; ++r) {
+      fwd[r + 1] = fwd[r] + E(t[r], t[r + 1]);
+      double b = E(t[r + 1], t[r]);
+      bwd_inf[r + 1] = bwd_inf[r] + (std::isfinite(b) ? 0 : 1);
+      bwd[r + 1] = bwd[r] + (std::isfinite(b) ? b : 0);
+    }
+  };
+  auto apply = [&](std::vector<uint32_t>&& next) {
+    t = std::move(next);
+    RebuildPositions();
+    changed_any = true;
+  };
+  for (int pass = 0; pass < 100; ++pass) {
+    bool improved = false;
+    // 2-opt with reversal: t[i+1..j] reversed; t[j] must be a cheap out-neighbour of t[i].
+    prefix();
+    for (size_t i = 0; i + 2 < s && !improved; ++i) {
+      uint32_t ti = t[i], ti1 = t[i + 1];
+      for (uint32_t y : h_.out_nbr[ti]) {
+        if (pos_[y] < 0) continue;
+        size_t j = static_cast<size_t>(pos_[y]);
+        if (j <= i + 1) continue;
+        if (bwd_inf[j] - bwd_inf[i + 1] > 0) continue;
+        uint32_t tj1 = t[(j + 1) % s];
+        double add = E(ti, y) + E(ti1, tj1) + (bwd[j] - bwd[i + 1]);
+        double rem = E(ti, ti1) + E(y, tj1) + (fwd[j] - fwd[i + 1]);
+        if (std::isfinite(add) && add < rem - 1e-9) {
+          std::vector<uint32_t> next(t);
+          std::reverse(next.begin() + static_cast<std::ptrdiff_t>(i + 1),
+                       next.begin() + static_cast<std::ptrdiff_t>(j + 1));
+          apply(std::move(next));
+          improved = true;
+          break;
+        }
+      }
+    }
+    if (improved) continue;
+    // Or-3opt segment swap (no reversal): t_i | t[i+1..j] | t[j+1..k] | t_{k+1}
+    // -> t_i, t[j+1..k], t[i+1..j], t_{k+1}. Candidates: t[j+1] near t_i, t_k near t[i+1].
+    for (size_t i = 0; i + 2 < s && !improved; ++i) {
+      uint32_t ti = t[i], ti1 = t[i + 1];
+      for (uint32_t y : h_.out_nbr[ti]) {
+        if (pos_[y] < 0) continue;
+        size_t q = static_cast<size_t>(pos_[y]);  // q = j + 1
+        if (q <= i + 1) continue;
+        size_t j = q - 1;
+        double e_iq = E(ti, y);
+        for (uint32_t z : h_.in_nbr[ti1]) {
+          if (pos_[z] < 0) continue;
+          size_t k = static_cast<size_t>(pos_[z]);
+          if (k < q) continue;
+          uint32_t tk1 = t[(k + 1) % s];
+          double add = e_iq + E(z, ti1) + E(t[j], tk1);
+          double rem = E(ti, ti1) + E(t[j], y) + E(z, tk1);
+          if (std::isfinite(add) && add < rem - 1e-9) {
+            std::vector<uint32_t> next(t.begin(), t.begin() + static_cast<std::ptrdiff_t>(i + 1));
+            next.insert(next.end(), t.begin() + static_cast<std::ptrdiff_t>(q),
+                        t.begin() + static_cast<std::ptrdiff_t>(k + 1));
+            next.insert(next.end(), t.begin() + static_cast<std::ptrdiff_t>(i + 1),
+                        t.begin() + static_cast<std::ptrdiff_t>(q));
+            next.insert(next.end(), t.begin() + static_cast<std::ptrdiff_t>(k + 1), t.end());
+            apply(std::move(next));
+            improved = true;
+            break;
+          }
+        }
+        if (improved) break;
+      }
+    }
+    if (improved) continue;
+    // Or-opt: move a segment of 1-3 stops (not the start) after a cheap in-neighbour of its head.
+    for (size_t len = 1; len <= 3 && !improved; ++len) {
+      for (size_t i = 1; i + len <= s && !improved; ++i) {
+        uint32_t a = t[i], b = t[i + len - 1], p = t[i - 1], nx = t[(i + len) % s];
+        double close = E(p, nx);
+        if (!std::isfinite(close)) continue;
+        double gain = E(p, a) + E(b, nx) - close;
+        for (uint32_t x : h_.in_nbr[a]) {
+          if (pos_[x] < 0) continue;
+          size_t j = static_cast<size_t>(pos_[x]);
+          if (j + 1 >= i && j < i + len) continue;  // inside or right before the segment
+          uint32_t y = t[(j + 1) % s];
+          double cost = E(x, a) + E(b, y) - E(x, y);
+          if (std::isfinite(cost) && cost < gain - 1e-9) {
+            std::vector<uint32_t> seg(t.begin() + static_cast<std::ptrdiff_t>(i),
+                                      t.begin() + static_cast<std::ptrdiff_t>(i + len));
+            std::vector<uint32_t> rest;
+            rest.reserve(s);
+            for (size_t r = 0; r < s; ++r)
+              if (r < i || r >= i + len) rest.push_back(t[r]);
+            auto at = std::find(rest.begin(), rest.end(), x) + 1;
+            rest.insert(at, seg.begin(), seg.end());
+            apply(std::move(rest));
+            improved = true;
+            break;
+          }
+        }
+      }
+    }
+    if (!improved) break;
+  }
+  energy_ = RecomputeEnergy();
+  return changed_any;
+}
+
+void Work::DropRedundant(const std::vector<uint32_t>& poses) {
+  const uint32_t A = in_.num_directions;
+  const auto& w = in_.weights;
+  for (uint32_t p : poses) {
+    uint32_t k = p / A, a = p % A;
+    if (!(mask_[k] >> a & 1ull) || !RemovalKeepsFeasible(p)) continue;
+    double delta = w.w_c * CoverageLoss(p) / in_.C_max - w.w_p / in_.P_norm;
+    bool last = mask_[k] == (1ull << a) && k != 0;
+    if (last) {
+      if (in_.mandatory[k]) continue;
+      double de = RemovalDelta(k);
+      if (!std::isfinite(de)) continue;
+      delta += w.w_e * de / in_.E_norm;
+    }
+    if (delta < -kEps) {
+      if (last) RemoveViewpoint(k);
+      else RemovePose(p, true);
+    }
+  }
+}
+
+bool Work::PhotoLocalSearch() {
+  const uint32_t A = in_.num_directions;
+  const auto& w = in_.weights;
+  bool any = false;
+  for (int pass = 0; pass < 20; ++pass) {
+    bool changed = false;
+    long long before = photos_;
+    double f_before = Fitness();
+    std::vector<uint32_t> selected;
+    for (uint32_t k : tour_) {
+      uint64_t m = mask_[k];
+      while (m) {
+        uint32_t a = static_cast<uint32_t>(__builtin_ctzll(m));
+        m &= m - 1;
+        selected.push_back(k * A + a);
+      }
+    }
+    DropRedundant(selected);
+    for (size_t i = 0; i < tour_.size(); ++i) {
+      uint32_t k = tour_[i];
+      uint64_t m = h_.seeing_dirs[k] & ~mask_[k];
+      while (m) {
+        uint32_t a = static_cast<uint32_t>(__builtin_ctzll(m));
+        m &= m - 1;
+        double delta = w.w_p / in_.P_norm - w.w_c * CoverageGain(k * A + a) / in_.C_max;
+        if (delta < -kEps) AddPose(k * A + a, true);
+      }
+    }
+    if (photos_ != before || Fitness() < f_before - kEps) changed = true;
+    if (!changed) break;
+    any = true;
+  }
+  return any;
+}
+
+bool Work::SwapLocalSearch(Rng& rng, int max_tries) {
+  const uint32_t A = in_.num_directions;
+  std::vector<uint32_t> candidates;
+  for (uint32_t k : tour_) {
+    uint64_t m = h_.seeing_dirs[k] & ~mask_[k];
+    while (m) {
+      uint32_t a = static_cast<uint32_t>(__builtin_ctzll(m));
+      m &= m - 1;
+      candidates.push_back(k * A + a);
+    }
+  }
+  std::shuffle(candidates.begin(), candidates.end(), rng);
+  if (static_cast<int>(candidates.size()) > max_tries) candidates.resize(max_tries);
+  bool any = false;
+  std::vector<uint32_t> overlap;
+  for (uint32_t q : candidates) {
+    uint32_t kq = q / A;
+    if (pos_[kq] < 0 || (mask_[kq] >> (q % A) & 1ull)) continue;
+    double f0 = Fitness();
+    long long d0 = deficit_;
+    size_t cp = Checkpoint();
+    AddPose(q, true);
+    overlap.clear();
+    for (uint64_t e = in_.pose_ptr[q]; e < in_.pose_ptr[q + 1]; ++e) {
+      uint32_t l = in_.pose_sample[e];
+      for (uint64_t f = in_.sample_ptr[l]; f < in_.sample_ptr[l + 1]; ++f) {
+        uint32_t p = in_.sample_pose[f];
+        if (p != q && (mask_[p / A] >> (p % A) & 1ull)) overlap.push_back(p);
+      }
+    }
+    std::sort(overlap.begin(), overlap.end());
+    overlap.erase(std::unique(overlap.begin(), overlap.end()), overlap.end());
+    // Drop the photos whose loss is smallest first.
+    std::vector<std::pair<double, uint32_t>> order;
+    for (uint32_t p : overlap) order.push_back({CoverageLoss(p), p});
+    std::sort(order.begin(), order.end());
+    overlap.clear();
+    for (auto& [loss, p] : order) overlap.push_back(p);
+    DropRedundant(overlap);
+    if (deficit_ <= d0 && Fitness() < f0 - kEps) {
+      any = true;
+    } else {
+      Rollback(cp);
+    }
+  }
+  return any;
+}
+
+bool Work::ViewpointLocalSearch(Rng& rng, int max_tries) {
+  const uint32_t A = in_.num_directions;
+  const auto& w = in_.weights;
+  bool any = false;
+  // Removal (and, through the repair's insertion, replacement).
+  std::vector<uint32_t> on(tour_.begin() + 1, tour_.end());
+  std::shuffle(on.begin(), on.end(), rng);
+  if (static_cast<int>(on.size()) > max_tries) on.resize(max_tries);
+  for (uint32_t k : on) {
+    if (pos_[k] <= 0 || in_.mandatory[k] || !std::isfinite(RemovalDelta(k))) continue;
+    double f0 = Fitness();
+    long long d0 = deficit_;
+    size_t cp = Checkpoint();
+    RemoveViewpoint(k);
+    Repair(nullptr, false);
+    if (deficit_ > d0) Repair(nullptr, true);
+    if (deficit_ <= d0 && Fitness() < f0 - kEps) {
+      any = true;
+    } else {
+      Rollback(cp);
+    }
+  }
+  // Insertion of unvisited viewpoints near the tour.
+  std::vector<uint32_t> cand;
+  for (uint32_t x : tour_)
+    for (uint32_t u : h_.out_nbr[x])
+      if (pos_[u] < 0 && h_.seeing_dirs[u]) cand.push_back(u);
+  std::sort(cand.begin(), cand.end());
+  cand.erase(std::unique(cand.begin(), cand.end()), cand.end());
+  std::shuffle(cand.begin(), cand.end(), rng);
+  if (static_cast<int>(cand.size()) > max_tries) cand.resize(max_tries);
+  std::vector<uint32_t> overlap;
+  for (uint32_t u : cand) {
+    if (pos_[u] >= 0) continue;
+    size_t at;
+    double de = CheapestInsertion(u, &at);
+    if (!std::isfinite(de)) continue;
+    double f0 = Fitness();
+    long long d0 = deficit_;
+    size_t cp = Checkpoint();
+    InsertAt(u, at);
+    // Photos at u: best first while F improves (at least one).
+    for (int added = 0;; ++added) {
+      uint64_t m = h_.seeing_dirs[u] & ~mask_[u];
+      double best = kInf;
+      uint32_t best_a = UINT32_MAX;
+      while (m) {
+        uint32_t a = static_cast<uint32_t>(__builtin_ctzll(m));
+        m &= m - 1;
+        double d = w.w_p / in_.P_norm - w.w_c * CoverageGain(u * A + a) / in_.C_max -
+                   1e-3 * DeficitHelp(u * A + a);
+        if (d < best) best = d, best_a = a;
+      }
+      if (best_a == UINT32_MAX || (added > 0 && best >= -kEps)) break;
+      AddPose(u * A + best_a, true);
+    }
+    overlap.clear();
+    uint64_t m = mask_[u];
+    while (m) {
+      uint32_t a = static_cast<uint32_t>(__builtin_ctzll(m));
+      m &= m - 1;
+      uint32_t q = u * A + a;
+      for (uint64_t e = in_.pose_ptr[q]; e < in_.pose_ptr[q + 1]; ++e) {
+        uint32_t l = in_.pose_sample[e];
+        for (uint64_t f = in_.sample_ptr[l]; f < in_.sample_ptr[l + 1]; ++f) {
+          uint32_t p = in_.sample_pose[f];
+          if (p / A != u && (mask_[p / A] >> (p % A) & 1ull)) overlap.push_back(p);
+        }
+      }
+    }
+    std::sort(overlap.begin(), overlap.end());
+    overlap.erase(std::unique(overlap.begin(), overlap.end()), overlap.end());
+    DropRedundant(overlap);
+    if (deficit_ <= d0 && Fitness() < f0 - kEps) {
+      any = true;
+    } else {
+      Rollback(cp);
+    }
+  }
+  return any;
+}
+
+}  // namespace viewtour

@@ -1,0 +1,125 @@
+// The working state the heuristics edit: a tour with positions, a direction mask per viewpoint,
+// per-sample view counts and per (sample, hemisphere point) cover counts, so that adding or
+// removing a photo costs only the length of its pose's coverage list (delta evaluation). Every
+// edit is logged so a tentative move can be rolled back exactly.
+#pragma once
+
+#include <cstdint>
+#include <random>
+#include <vector>
+
+#include "common/instance.h"
+
+namespace viewtour {
+
+using Rng = std::mt19937_64;
+
+// A stream seeded from (seed, a, b): per-individual streams that do not depend on scheduling.
+Rng MakeRng(uint64_t seed, uint64_t a, uint64_t b);
+
+// Static helpers built once per instance.
+struct Helpers {
+  const Instance* in = nullptr;
+  std::vector<uint64_t> seeing_dirs;   // n: directions whose pose sees at least one sample
+  std::vector<std::vector<uint32_t>> out_nbr;  // n: cheapest out-neighbours (usable), by energy
+  std::vector<std::vector<uint32_t>> in_nbr;   // n: cheapest in-neighbours (usable)
+  std::vector<uint32_t> usable_list;            // usable viewpoints
+  explicit Helpers(const Instance& instance, int neighbours);
+};
+
+// An individual: tour order (tour[0] = 0) and the direction mask at each tour position.
+struct Individual {
+  std::vector<uint32_t> tour;
+  std::vector<uint64_t> mask;
+  double fitness = 0;    // F
+  double penalized = 0;  // F + a penalty per missing view (infeasible ones rank last)
+  long long deficit = 0;
+};
+
+class Work {
+ public:
+  explicit Work(const Helpers& helpers);
+
+  void Load(const Individual& ind);   // resets everything
+  Individual Export() const;
+  Solution ToSolution() const;
+
+  // Edits (logged).
+  void AddPhoto(uint32_t k, uint32_t a);
+  void RemovePhoto(uint32_t k, uint32_t a);
+  void InsertAt(uint32_t k, size_t position);  // before tour[position] (position == size: at the end)
+  void RemoveViewpoint(uint32_t k);            // with all its photos
+  size_t Checkpoint() const { return log_.size(); }
+  void Rollback(size_t checkpoint);
+  void ClearLog() { log_.clear(); }
+
+  // Figures.
+  double Fitness() const;
+  double Penalized() const;
+  long long deficit() const { return deficit_; }
+  double energy() const { return energy_; }
+  double coverage() const { return coverage_; }
+  long long photos() const { return photos_; }
+  bool OnTour(uint32_t k) const { return pos_[k] >= 0; }
+  uint64_t Mask(uint32_t k) const { return mask_[k]; }
+  const std::vector<uint32_t>& tour() const { return tour_; }
+  int count(uint32_t l) const { return count_[l]; }
+
+  // Deltas without editing.
+  double CoverageGain(uint32_t pose) const;      // weighted coverage a new photo adds
+  double CoverageLoss(uint32_t pose) const;      // weighted coverage lost by removing a photo
+  int DeficitHelp(uint32_t pose) const;          // missing views a new photo supplies
+  bool RemovalKeepsFeasible(uint32_t pose) const;  // no constrained sample drops below kappa
+  // Cheapest insertion of k: energy delta and position (SIZE_MAX when no position has both edges).
+  double CheapestInsertion(uint32_t k, size_t* position) const;
+  // Energy delta of removing k (inf when pred -> succ is not an edge).
+  double RemovalDelta(uint32_t k) const;
+
+  // Operators.
+  // Coverage repair (the paper's): mandatory viewpoints and photo-less viewpoints first, then for
+  // each under-covered sample add a direction at a visited viewpoint, else insert the
+  // cheapest-energy viewpoint that can see it. `rng` randomizes the sample order (may be null).
+  void Repair(Rng* rng, bool allow_insert = true);
+  // Tour local search: or-opt (segments 1-3), or-3opt segment swap without reversal, 2-opt with
+  // the reversed segment's cost from prefix sums. Returns true if the tour changed.
+  bool TourLocalSearch();
+  // Photo moves: drop redundant photos and add improving ones until no change.
+  bool PhotoLocalSearch();
+  // Add-then-drop swaps over the poses at visited viewpoints.
+  bool SwapLocalSearch(Rng& rng, int max_tries);
+  // Viewpoint removal / insertion with exact deltas; candidates from neighbour lists.
+  bool ViewpointLocalSearch(Rng& rng, int max_tries);
+  // Drops redundant photos among `poses` when that lowers F (viewpoints left empty are removed).
+  void DropRedundant(const std::vector<uint32_t>& poses);
+
+  const Helpers& helpers() const { return h_; }
+
+ private:
+  enum Op : uint8_t { kAdd, kRemove, kInsert, kErase };
+  struct Entry {
+    Op op;
+    uint32_t a, b;  // pose, or viewpoint and position
+  };
+  void AddPose(uint32_t pose, bool log);
+  void RemovePose(uint32_t pose, bool log);
+  void InsertRaw(uint32_t k, size_t position, bool log);
+  void EraseRaw(uint32_t k, bool log);
+  void RebuildPositions();
+  double Edge(uint32_t i, uint32_t j) const { return in_.EdgeEnergy(i, j); }
+  double BestAddScore(uint32_t pose) const;
+  double RecomputeEnergy() const;
+
+  const Helpers& h_;
+  const Instance& in_;
+  std::vector<uint32_t> tour_;
+  std::vector<int32_t> pos_;
+  std::vector<uint64_t> mask_;
+  std::vector<uint16_t> count_;    // views per sample
+  std::vector<uint16_t> hcount_;   // m * K cover counts
+  double energy_ = 0, coverage_ = 0;
+  long long photos_ = 0, deficit_ = 0;
+  std::vector<Entry> log_;
+  std::vector<uint32_t> touched_;  // viewpoints with a nonzero mask (for Load resets)
+};
+
+}  // namespace viewtour

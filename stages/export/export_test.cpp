@@ -1,0 +1,961 @@
+// Tests of stage export: every file parsed back with a real parser (nlohmann-json, tinyxml2,
+// libzip) and checked against ../shared/FORMATS.md; geo-reference through PROJ; counts agree
+// with the solution in every format; report.html rendered in headless Chromium; bad input.
+#include <sys/wait.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <set>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+#include <proj.h>
+#include <tinyxml2.h>
+#include <zip.h>
+
+#include "common/artifact.h"
+#include "common/artifacts.h"
+#include "common/error.h"
+#include "stages/export/export.h"
+#include "stages/export/flight.h"
+#include "stages/export/georef.h"
+#include "stages/export/writers.h"
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using namespace viewtour;
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+std::string ReadText(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+std::vector<std::string> Lines(const std::string& text) {
+  std::vector<std::string> out;
+  std::stringstream ss(text);
+  std::string line;
+  while (std::getline(ss, line)) out.push_back(line);
+  return out;
+}
+
+std::vector<std::string> Split(const std::string& s, char sep) {
+  std::vector<std::string> out;
+  std::string cur;
+  for (char c : s) {
+    if (c == sep) { out.push_back(cur); cur.clear(); } else cur += c;
+  }
+  out.push_back(cur);
+  return out;
+}
+
+// A synthetic instance: a 20 x 20 x 12 m block on a 200 x 200 m ground quad, a ring of
+// `ring` viewpoints around it, a start at the ring's side, and a tour over the ring that skips
+// one viewpoint through a closure edge.
+struct Scene {
+  fs::path dir;
+  std::string surface, viewpoints, visibility, graph, solution;
+  SurfaceData s;
+  ViewpointsData v;
+  VisibilityData vis;
+  GraphData g;
+  SolutionData sol;
+  size_t expected_waypoints = 0;
+  size_t expected_photos = 0;
+};
+
+void AddQuad(SurfaceData& s, std::array<double, 3> a, std::array<double, 3> b,
+             std::array<double, 3> c, std::array<double, 3> d) {
+  uint32_t base = static_cast<uint32_t>(s.num_vertices());
+  for (auto& p : {a, b, c, d}) s.vertices.insert(s.vertices.end(), p.begin(), p.end());
+  s.faces.insert(s.faces.end(), {base, base + 1, base + 2, base, base + 2, base + 3});
+}
+
+Scene MakeScene(const fs::path& dir, const std::string& crs, std::array<double, 3> origin,
+                int ring = 120, const std::string& tag = "") {
+  Scene sc;
+  sc.dir = dir;
+  fs::create_directories(dir);
+  sc.surface = (dir / ("surface" + tag + ".h5")).string();
+  sc.viewpoints = (dir / ("viewpoints" + tag + ".h5")).string();
+  sc.visibility = (dir / ("visibility" + tag + ".h5")).string();
+  sc.graph = (dir / ("graph" + tag + ".h5")).string();
+  sc.solution = (dir / ("solution" + tag + ".h5")).string();
+
+  // Surface: ground + block (roof and four walls), samples on a 2 m grid of roof and walls.
+  SurfaceData& s = sc.s;
+  s.crs = crs;
+  s.origin = origin;
+  s.sample_spacing = 2.0;
+  AddQuad(s, {-100, -100, 0}, {100, -100, 0}, {100, 100, 0}, {-100, 100, 0});
+  AddQuad(s, {-10, -10, 12}, {10, -10, 12}, {10, 10, 12}, {-10, 10, 12});
+  AddQuad(s, {-10, -10, 0}, {10, -10, 0}, {10, -10, 12}, {-10, -10, 12});
+  AddQuad(s, {10, -10, 0}, {10, 10, 0}, {10, 10, 12}, {10, -10, 12});
+  AddQuad(s, {10, 10, 0}, {-10, 10, 0}, {-10, 10, 12}, {10, 10, 12});
+  AddQuad(s, {-10, 10, 0}, {-10, -10, 0}, {-10, -10, 12}, {-10, 10, 12});
+  auto sample = [&](double x, double y, double z, float nx, float ny, float nz, uint32_t f) {
+    s.points.insert(s.points.end(), {x, y, z});
+    s.normals.insert(s.normals.end(), {nx, ny, nz});
+    s.sample_face.push_back(f);
+  };
+  for (double x = -9; x <= 9; x += 2)
+    for (double y = -9; y <= 9; y += 2) sample(x, y, 12, 0, 0, 1, 2);
+  for (double t = -9; t <= 9; t += 2)
+    for (double z = 1; z <= 11; z += 2) {
+      sample(t, -10, z, 0, -1, 0, 4);
+      sample(10, t, z, 1, 0, 0, 6);
+      sample(-t, 10, z, 0, 1, 0, 8);
+      sample(-10, -t, z, -1, 0, 0, 10);
+    }
+  ArtifactHeader h;
+  h.producer = "export_test";
+  WriteSurface(sc.surface, h, s);
+
+  // Viewpoints: start + ring; directions: 3 pitches x 8 yaws.
+  ViewpointsData& v = sc.v;
+  v.positions = {-60, -60, 2};
+  for (int i = 0; i < ring; ++i) {
+    double a = 2 * kPi * i / ring;
+    v.positions.insert(v.positions.end(), {40 * std::cos(a), 40 * std::sin(a), 18 + (i % 5)});
+  }
+  v.mandatory = {0};
+  for (double p : {-10.0, -45.0, -80.0})
+    for (int k = 0; k < 8; ++k) {
+      double y = 45.0 * k;
+      v.yaw_deg.push_back(static_cast<float>(y));
+      v.pitch_deg.push_back(static_cast<float>(p));
+      double pr = p * kPi / 180, yr = y * kPi / 180;
+      v.directions.insert(v.directions.end(),
+                          {static_cast<float>(std::cos(pr) * std::cos(yr)),
+                           static_cast<float>(std::cos(pr) * std::sin(yr)),
+                           static_cast<float>(std::sin(pr))});
+    }
+  h.inputs = json::array({InputEntry("surface", sc.surface)});
+  WriteViewpoints(sc.viewpoints, h, v);
+  const uint32_t n = static_cast<uint32_t>(v.num_viewpoints());
+  const uint32_t A = static_cast<uint32_t>(v.num_directions());
+
+  // Visibility: a 35° cone around each direction, within 90 m, no occlusion.
+  VisibilityData& vis = sc.vis;
+  vis.num_viewpoints = n;
+  vis.num_directions = A;
+  vis.num_samples = static_cast<uint32_t>(s.num_samples());
+  vis.pose_ptr = {0};
+  vis.view_count.assign(s.num_samples(), 0);
+  for (uint32_t k = 0; k < n; ++k)
+    for (uint32_t a = 0; a < A; ++a) {
+      for (uint32_t l = 0; l < s.num_samples(); ++l) {
+        double q[3], d2 = 0, dot = 0, ndot = 0;
+        for (int c = 0; c < 3; ++c) {
+          q[c] = s.points[3 * l + c] - v.positions[3 * k + c];
+          d2 += q[c] * q[c];
+          dot += q[c] * v.directions[3 * a + c];
+          ndot += -q[c] * s.normals[3 * l + c];
+        }
+        double dist = std::sqrt(d2);
+        if (dist < 90 && dot > std::cos(35 * kPi / 180) * dist && ndot > 0) {
+          vis.sample.push_back(l);
+          vis.hemi.push_back(1);
+          vis.view_count[l]++;
+        }
+      }
+      vis.pose_ptr.push_back(vis.sample.size());
+    }
+  vis.hemi_directions = {0, 0, 1};
+  vis.hemi_gamma = {1};
+  for (uint32_t c : vis.view_count) vis.constrained.push_back(c >= 3 ? 1 : 0);
+  vis.min_views = 3;
+  vis.min_distance = 5;
+  vis.max_distance = 90;
+  h.inputs = json::array({InputEntry("surface", sc.surface), InputEntry("viewpoints", sc.viewpoints)});
+  WriteVisibility(sc.visibility, h, vis);
+
+  // Graph: ring neighbours both ways, start <-> 1 and start <-> ring; closure edge 2 -> 4 via 3.
+  std::map<uint32_t, std::map<uint32_t, std::vector<uint32_t>>> edges;
+  auto link = [&](uint32_t a, uint32_t b) { edges[a][b]; edges[b][a]; };
+  for (uint32_t i = 1; i <= static_cast<uint32_t>(ring); ++i) link(i, i % ring + 1);
+  link(0, 1);
+  link(0, static_cast<uint32_t>(ring));
+  edges[2][4] = {3};
+  GraphData& g = sc.g;
+  g.src_ptr = {0};
+  g.via_ptr = {0};
+  auto pos = [&](uint32_t k) {
+    return std::array<double, 3>{v.positions[3 * k], v.positions[3 * k + 1], v.positions[3 * k + 2]};
+  };
+  auto energy = [&](std::array<double, 3> a, std::array<double, 3> b, double* len) {
+    double d = std::sqrt((a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]) +
+                         (a[2] - b[2]) * (a[2] - b[2]));
+    double dh = b[2] - a[2];
+    *len = d;
+    return 20 * d + 119 * std::max(dh, 0.0) + 166 * std::max(-dh, 0.0);
+  };
+  for (uint32_t k = 0; k < n; ++k) {
+    for (const auto& [dst, via] : edges[k]) {
+      std::vector<uint32_t> path = {k};
+      path.insert(path.end(), via.begin(), via.end());
+      path.push_back(dst);
+      double e = 0, len = 0;
+      for (size_t i = 0; i + 1 < path.size(); ++i) {
+        double l = 0;
+        e += energy(pos(path[i]), pos(path[i + 1]), &l);
+        len += l;
+      }
+      g.dst.push_back(dst);
+      g.energy.push_back(e);
+      g.length.push_back(len);
+      g.via.insert(g.via.end(), via.begin(), via.end());
+      g.via_ptr.push_back(g.via.size());
+    }
+    g.src_ptr.push_back(g.dst.size());
+  }
+  g.kept.assign(n, 1);
+  g.adjacency_radius = 5;
+  g.path_closure_radius = 10;
+  h.inputs = json::array({InputEntry("surface", sc.surface), InputEntry("viewpoints", sc.viewpoints)});
+  WriteGraph(sc.graph, h, g);
+
+  // Solution: 0, 1, 2, 4, 5, ..., ring (3 skipped through the closure edge), back to 0.
+  SolutionData& sol = sc.sol;
+  sol.tour = {0, 1, 2};
+  for (uint32_t k = 4; k <= static_cast<uint32_t>(ring); ++k) sol.tour.push_back(k);
+  for (uint32_t k : sol.tour) {
+    if (k == 0) continue;
+    int photos = 1 + static_cast<int>(k % 4);  // 1..4 photos per stop
+    for (int p = 0; p < photos; ++p) {
+      sol.photo_viewpoint.push_back(k);
+      sol.photo_direction.push_back(static_cast<uint16_t>((k * 7 + p * 5) % A));
+    }
+  }
+  for (int gen = 0; gen < 40; ++gen) {
+    sol.history.insert(sol.history.end(), {double(gen), 1.0 + 1.0 / (gen + 1), 1.5 + 1.0 / (gen + 1), 0.1 * gen});
+  }
+  sol.photos = static_cast<long long>(sol.photo_viewpoint.size());
+  sol.feasible = true;
+  sol.solver = "ga";
+  sol.preset = "default";
+  sol.status = "ok";
+  sol.fitness = 1.025;
+  for (size_t i = 0; i < sol.tour.size(); ++i) {
+    uint32_t a = sol.tour[i], b = sol.tour[(i + 1) % sol.tour.size()];
+    for (uint64_t e = g.src_ptr[a]; e < g.src_ptr[a + 1]; ++e)
+      if (g.dst[e] == b) sol.energy_j += g.energy[e];
+  }
+  h.inputs = json::array({InputEntry("viewpoints", sc.viewpoints),
+                          InputEntry("visibility", sc.visibility), InputEntry("graph", sc.graph)});
+  WriteSolution(sc.solution, h, sol);
+  // Start, the stops, one transit (3), the return to the start.
+  sc.expected_waypoints = sol.tour.size() + 1 + 1;
+  sc.expected_photos = sol.photo_viewpoint.size();
+  return sc;
+}
+
+ExportInputs Inputs(const Scene& sc, const fs::path& out, bool with_visibility = true) {
+  ExportInputs in;
+  in.surface = sc.surface;
+  in.viewpoints = sc.viewpoints;
+  in.graph = sc.graph;
+  in.solution = sc.solution;
+  if (with_visibility) in.visibility = sc.visibility;
+  in.output = out.string();
+  return in;
+}
+
+const std::array<double, 3> kDenHaagOrigin = {78200, 457600, 0};
+
+class ExportTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    root_ = fs::temp_directory_path() / ("viewtour_export_test_" + std::to_string(getpid()));
+    fs::remove_all(root_);
+    scene_ = new Scene(MakeScene(root_ / "denhaag", "EPSG:7415", kDenHaagOrigin));
+    out_ = root_ / "denhaag_out";
+    result_ = new ExportResult(RunExport(ExportOptions{}, Inputs(*scene_, out_)));
+  }
+  static void TearDownTestSuite() {
+    delete scene_;
+    delete result_;
+    fs::remove_all(root_);
+  }
+  static fs::path root_, out_;
+  static Scene* scene_;
+  static ExportResult* result_;
+};
+fs::path ExportTest::root_, ExportTest::out_;
+Scene* ExportTest::scene_ = nullptr;
+ExportResult* ExportTest::result_ = nullptr;
+
+// The issue says "about 52.0-52.1 N, 4.2-4.4 E"; the real tile (RD x 78249-79036, y
+// 457605-458276, Scheveningen) lies at 52.104-52.111 N, so the band is 52.0-52.15 N.
+void ExpectInDenHaag(double lat, double lon, const std::string& where) {
+  EXPECT_GT(lat, 52.0) << where;
+  EXPECT_LT(lat, 52.15) << where;
+  EXPECT_GT(lon, 4.2) << where;
+  EXPECT_LT(lon, 4.4) << where;
+}
+
+}  // namespace
+
+TEST_F(ExportTest, WritesEveryFile) {
+  for (const char* f : {"plan.csv", "mission.plan", "mission.waypoints", "mission.kmz",
+                        "litchi_01.csv", "litchi_02.csv", "flight.kml", "flight.geojson",
+                        "scene.ply", "summary.json", "report.html"}) {
+    EXPECT_TRUE(fs::is_regular_file(out_ / f)) << f;
+  }
+  EXPECT_FALSE(fs::exists(out_ / "litchi_03.csv"));
+  // No temporary siblings left behind.
+  for (const auto& e : fs::directory_iterator(root_)) {
+    EXPECT_EQ(e.path().filename().string().find(".denhaag_out.tmp"), std::string::npos);
+  }
+}
+
+TEST_F(ExportTest, QgcPlanFollowsFormatRules) {
+  json plan = json::parse(ReadText(out_ / "mission.plan"));
+  for (const char* k : {"fileType", "version", "groundStation", "mission", "geoFence", "rallyPoints"}) {
+    ASSERT_TRUE(plan.contains(k)) << k;
+  }
+  EXPECT_EQ(plan["fileType"], "Plan");
+  EXPECT_EQ(plan["version"], 1);
+  EXPECT_TRUE(plan["groundStation"].is_string());
+  EXPECT_EQ(plan["geoFence"]["version"], 2);
+  EXPECT_TRUE(plan["geoFence"]["circles"].is_array());
+  EXPECT_TRUE(plan["geoFence"]["polygons"].is_array());
+  EXPECT_EQ(plan["rallyPoints"]["version"], 2);
+  EXPECT_TRUE(plan["rallyPoints"]["points"].is_array());
+  const json& m = plan["mission"];
+  EXPECT_EQ(m["version"], 2);
+  EXPECT_EQ(m["firmwareType"], 12);
+  EXPECT_EQ(m["vehicleType"], 2);
+  ASSERT_EQ(m["plannedHomePosition"].size(), 3u);
+  ExpectInDenHaag(m["plannedHomePosition"][0], m["plannedHomePosition"][1], "home");
+  std::map<int, size_t> count;
+  int last_seq = 0, jump = 0;
+  bool saw_null = false;
+  for (const json& it : m["items"]) {
+    for (const char* k : {"type", "frame", "command", "autoContinue", "doJumpId", "params"}) {
+      ASSERT_TRUE(it.contains(k)) << k << " in " << it.dump();
+    }
+    EXPECT_EQ(it["type"], "SimpleItem");
+    EXPECT_FALSE(it.contains("AltitudeMode"));
+    EXPECT_FALSE(it.contains("Altitude"));
+    EXPECT_FALSE(it.contains("AMSLAltAboveTerrain"));
+    EXPECT_EQ(it["doJumpId"].get<int>(), ++jump);
+    ASSERT_EQ(it["params"].size(), 7u) << it.dump();
+    for (const json& p : it["params"]) {
+      EXPECT_TRUE(p.is_number() || p.is_null()) << it.dump();
+      saw_null |= p.is_null();
+    }
+    int c = it["command"];
+    EXPECT_TRUE(c == 16 || c == 22 || c == 20 || c == 115 || c == 1000 || c == 2000) << c;
+    count[c]++;
+    if (c == 16) {
+      EXPECT_EQ(it["frame"], 3);
+      ExpectInDenHaag(it["params"][4], it["params"][5], "NAV_WAYPOINT");
+      EXPECT_GT(it["params"][6].get<double>(), 0.0);
+    }
+    if (c == 1000) {
+      EXPECT_EQ(it["frame"], 2);
+      EXPECT_TRUE(it["params"][2].is_null());
+      EXPECT_TRUE(it["params"][3].is_null());
+      EXPECT_LE(it["params"][0].get<double>(), 0.0);  // our pitches look down
+    }
+    if (c == 2000) {
+      int seq = it["params"][3];
+      EXPECT_EQ(seq, last_seq + 1);
+      last_seq = seq;
+      EXPECT_EQ(it["params"][2], 1);
+    }
+  }
+  EXPECT_TRUE(saw_null);
+  EXPECT_EQ(count[22], 1u);
+  EXPECT_EQ(count[20], 1u);
+  EXPECT_EQ(count[16], scene_->expected_waypoints);
+  EXPECT_EQ(count[2000], scene_->expected_photos);
+  EXPECT_EQ(count[1000], scene_->expected_photos);
+  EXPECT_EQ(m["items"].front()["command"], 22);
+  EXPECT_EQ(m["items"].back()["command"], 20);
+}
+
+TEST_F(ExportTest, QgcWplHasTwelveFieldsAndHome) {
+  auto lines = Lines(ReadText(out_ / "mission.waypoints"));
+  ASSERT_GT(lines.size(), 2u);
+  EXPECT_EQ(lines[0], "QGC WPL 110");
+  json plan = json::parse(ReadText(out_ / "mission.plan"));
+  EXPECT_EQ(lines.size(), plan["mission"]["items"].size() + 2);  // header + home + items
+  size_t wp = 0, photos = 0;
+  for (size_t i = 1; i < lines.size(); ++i) {
+    auto f = Split(lines[i], '\t');
+    ASSERT_EQ(f.size(), 12u) << lines[i];
+    EXPECT_EQ(std::stoul(f[0]), i - 1);
+    if (i == 1) {
+      EXPECT_EQ(f[1], "1");  // current
+      EXPECT_EQ(f[2], "0");  // absolute frame
+      EXPECT_EQ(f[3], "16");
+    }
+    int cmd = std::stoi(f[3]);
+    if (cmd == 16 || cmd == 22) ExpectInDenHaag(std::stod(f[8]), std::stod(f[9]), lines[i]);
+    if (cmd == 16 && i > 1) ++wp;
+    if (cmd == 2000) ++photos;
+    for (size_t k = 4; k < 11; ++k) EXPECT_TRUE(std::isfinite(std::stod(f[k]))) << lines[i];
+  }
+  EXPECT_EQ(wp, scene_->expected_waypoints);
+  EXPECT_EQ(photos, scene_->expected_photos);
+}
+
+namespace {
+
+std::string ZipEntry(zip_t* z, const char* name) {
+  zip_stat_t st;
+  if (zip_stat(z, name, 0, &st) != 0) return "";
+  zip_file_t* f = zip_fopen(z, name, 0);
+  std::string data(st.size, '\0');
+  zip_fread(f, data.data(), st.size);
+  zip_fclose(f);
+  return data;
+}
+
+int CountDescendants(const tinyxml2::XMLElement* e, const std::string& name) {
+  int n = 0;
+  for (auto* c = e->FirstChildElement(); c; c = c->NextSiblingElement()) {
+    if (name == c->Name()) ++n;
+    n += CountDescendants(c, name);
+  }
+  return n;
+}
+
+void CollectText(const tinyxml2::XMLElement* e, const std::string& name,
+                 std::vector<std::string>* out) {
+  for (auto* c = e->FirstChildElement(); c; c = c->NextSiblingElement()) {
+    if (name == c->Name() && c->GetText()) out->push_back(c->GetText());
+    CollectText(c, name, out);
+  }
+}
+
+}  // namespace
+
+TEST_F(ExportTest, DjiKmzLayoutNamespacesAndCounts) {
+  int err = 0;
+  zip_t* z = zip_open((out_ / "mission.kmz").c_str(), ZIP_RDONLY, &err);
+  ASSERT_NE(z, nullptr);
+  std::string tmpl = ZipEntry(z, "wpmz/template.kml");
+  std::string lines = ZipEntry(z, "wpmz/waylines.wpml");
+  zip_close(z);
+  ASSERT_FALSE(tmpl.empty());
+  ASSERT_FALSE(lines.empty());
+  for (const std::string* text : {&tmpl, &lines}) {
+    tinyxml2::XMLDocument doc;
+    ASSERT_EQ(doc.Parse(text->c_str()), tinyxml2::XML_SUCCESS);
+    auto* kml = doc.RootElement();
+    ASSERT_STREQ(kml->Name(), "kml");
+    EXPECT_STREQ(kml->Attribute("xmlns"), "http://www.opengis.net/kml/2.2");
+    EXPECT_STREQ(kml->Attribute("xmlns:wpml"), "http://www.dji.com/wpmz/1.0.2");
+    auto* document = kml->FirstChildElement("Document");
+    ASSERT_NE(document, nullptr);
+    auto* config = document->FirstChildElement("wpml:missionConfig");
+    ASSERT_NE(config, nullptr);
+    for (const char* k : {"wpml:flyToWaylineMode", "wpml:finishAction", "wpml:exitOnRCLost",
+                          "wpml:executeRCLostAction", "wpml:takeOffSecurityHeight",
+                          "wpml:globalTransitionalSpeed", "wpml:globalRTHHeight",
+                          "wpml:droneInfo", "wpml:payloadInfo"}) {
+      EXPECT_NE(config->FirstChildElement(k), nullptr) << k;
+    }
+    EXPECT_STREQ(config->FirstChildElement("wpml:droneInfo")
+                     ->FirstChildElement("wpml:droneEnumValue")->GetText(), "77");
+    auto* folder = document->FirstChildElement("Folder");
+    ASSERT_NE(folder, nullptr);
+    size_t placemarks = 0;
+    for (auto* p = folder->FirstChildElement("Placemark"); p; p = p->NextSiblingElement("Placemark")) {
+      EXPECT_EQ(std::stoul(p->FirstChildElement("wpml:index")->GetText()), placemarks);
+      auto c = Split(p->FirstChildElement("Point")->FirstChildElement("coordinates")->GetText(), ',');
+      ASSERT_EQ(c.size(), 2u);
+      ExpectInDenHaag(std::stod(c[1]), std::stod(c[0]), "kmz lon,lat");  // longitude first
+      ++placemarks;
+    }
+    EXPECT_EQ(placemarks, scene_->expected_waypoints);
+  }
+  tinyxml2::XMLDocument doc;
+  doc.Parse(lines.c_str());
+  auto* folder = doc.RootElement()->FirstChildElement("Document")->FirstChildElement("Folder");
+  for (const char* k : {"wpml:templateId", "wpml:waylineId", "wpml:autoFlightSpeed",
+                        "wpml:executeHeightMode"}) {
+    EXPECT_NE(folder->FirstChildElement(k), nullptr) << k;
+  }
+  EXPECT_STREQ(folder->FirstChildElement("wpml:executeHeightMode")->GetText(), "relativeToStartPoint");
+  std::vector<std::string> funcs;
+  CollectText(folder, "wpml:actionActuatorFunc", &funcs);
+  std::map<std::string, size_t> n;
+  for (const auto& f : funcs) n[f]++;
+  EXPECT_EQ(n["takePhoto"], scene_->expected_photos);
+  EXPECT_EQ(n["rotateYaw"], scene_->expected_photos);
+  EXPECT_EQ(n["gimbalRotate"], scene_->expected_photos);
+  std::vector<std::string> headings, triggers;
+  CollectText(folder, "wpml:aircraftHeading", &headings);
+  for (const auto& h : headings) {
+    EXPECT_GE(std::stod(h), -180.0);
+    EXPECT_LE(std::stod(h), 180.0);
+  }
+  CollectText(folder, "wpml:actionTriggerType", &triggers);
+  for (const auto& t : triggers) EXPECT_EQ(t, "reachPoint");
+  // gimbalRotate carries every enable/angle/time field.
+  for (const char* k : {"wpml:gimbalPitchRotateEnable", "wpml:gimbalPitchRotateAngle",
+                        "wpml:gimbalRollRotateEnable", "wpml:gimbalRollRotateAngle",
+                        "wpml:gimbalYawRotateEnable", "wpml:gimbalYawRotateAngle",
+                        "wpml:gimbalRotateTimeEnable", "wpml:gimbalRotateTime"}) {
+    EXPECT_EQ(static_cast<size_t>(CountDescendants(folder, k)), scene_->expected_photos) << k;
+  }
+}
+
+TEST_F(ExportTest, LitchiColumnsAndSplit) {
+  const std::string header =
+      "latitude,longitude,altitude(m),heading(deg),curvesize(m),rotationdir,gimbalmode,"
+      "gimbalpitchangle,actiontype1,actionparam1,actiontype2,actionparam2,actiontype3,"
+      "actionparam3,actiontype4,actionparam4,actiontype5,actionparam5,actiontype6,actionparam6,"
+      "actiontype7,actionparam7,actiontype8,actionparam8,actiontype9,actionparam9,actiontype10,"
+      "actionparam10,actiontype11,actionparam11,actiontype12,actionparam12,actiontype13,"
+      "actionparam13,actiontype14,actionparam14,actiontype15,actionparam15,altitudemode,"
+      "speed(m/s),poi_latitude,poi_longitude,poi_altitude(m),poi_altitudemode,"
+      "photo_timeinterval,photo_distinterval";
+  ASSERT_EQ(Split(header, ',').size(), 46u);
+  size_t rows = 0, photos = 0;
+  for (const char* name : {"litchi_01.csv", "litchi_02.csv"}) {
+    auto lines = Lines(ReadText(out_ / name));
+    ASSERT_FALSE(lines.empty());
+    EXPECT_EQ(lines[0], header);
+    EXPECT_GE(lines.size() - 1, 2u) << name;
+    EXPECT_LE(lines.size() - 1, 99u) << name;
+    for (size_t i = 1; i < lines.size(); ++i) {
+      auto f = Split(lines[i], ',');
+      ASSERT_EQ(f.size(), 46u) << lines[i];
+      ExpectInDenHaag(std::stod(f[0]), std::stod(f[1]), name);
+      double heading = std::stod(f[3]);
+      EXPECT_GE(heading, 0.0);
+      EXPECT_LT(heading, 360.0);
+      EXPECT_EQ(f[6], "2");   // gimbalmode interpolate
+      EXPECT_EQ(f[38], "0");  // altitudemode relative to takeoff
+      EXPECT_EQ(f[44], "-1");
+      EXPECT_EQ(f[45], "-1");
+      for (int a = 0; a < 15; ++a) {
+        int type = std::stoi(f[8 + 2 * a]);
+        EXPECT_TRUE(type == -1 || type == 0 || type == 1 || type == 4 || type == 5) << type;
+        if (type == 1) ++photos;
+      }
+      ++rows;
+    }
+  }
+  EXPECT_EQ(rows, scene_->expected_waypoints);
+  EXPECT_EQ(photos, scene_->expected_photos);
+}
+
+TEST(LitchiSplit, AtMost99AndNeverOne) {
+  for (size_t n : {1u, 2u, 99u, 100u, 198u, 199u, 500u}) {
+    auto sizes = LitchiSplit(n);
+    size_t total = 0;
+    for (size_t s : sizes) {
+      EXPECT_LE(s, 99u);
+      if (n >= 2) EXPECT_GE(s, 2u);
+      total += s;
+    }
+    EXPECT_EQ(total, n);
+    EXPECT_EQ(sizes.size(), (n + 98) / 99);
+  }
+}
+
+TEST(LitchiRows, ManyPhotosAtOneStopContinueInANewRow) {
+  ExportOptions opt;
+  ExportContext ctx;
+  ctx.options = &opt;
+  FlightWaypoint w;
+  for (uint32_t i = 0; i < 8; ++i) {  // 8 photos, each with a new heading and pitch: 24 actions
+    PhotoAction p;
+    p.sequence = i + 1;
+    p.heading_deg = 40.0 * i;
+    p.pitch_deg = i % 2 ? -30.0 : -60.0;
+    w.photos.push_back(p);
+  }
+  w.heading_deg = 0;
+  ctx.flight.waypoints = {w};
+  auto rows = BuildLitchiRows(ctx);
+  ASSERT_EQ(rows.size(), 2u);
+  size_t shots = 0;
+  for (const auto& r : rows) {
+    EXPECT_LE(r.actions.size(), 15u);
+    for (const auto& a : r.actions) shots += a.first == 1;
+    EXPECT_EQ(r.lat, rows[0].lat);
+  }
+  EXPECT_EQ(shots, 8u);
+}
+
+TEST_F(ExportTest, KmlIsLongitudeFirstWithCounts) {
+  tinyxml2::XMLDocument doc;
+  ASSERT_EQ(doc.LoadFile((out_ / "flight.kml").c_str()), tinyxml2::XML_SUCCESS);
+  auto* kml = doc.RootElement();
+  EXPECT_STREQ(kml->Attribute("xmlns"), "http://www.opengis.net/kml/2.2");
+  auto* document = kml->FirstChildElement("Document");
+  auto* line = document->FirstChildElement("Placemark")->FirstChildElement("LineString");
+  ASSERT_NE(line, nullptr);
+  EXPECT_STREQ(line->FirstChildElement("altitudeMode")->GetText(), "absolute");
+  std::stringstream coords(line->FirstChildElement("coordinates")->GetText());
+  std::string tuple;
+  size_t tuples = 0;
+  while (coords >> tuple) {
+    auto c = Split(tuple, ',');
+    ASSERT_EQ(c.size(), 3u);
+    ExpectInDenHaag(std::stod(c[1]), std::stod(c[0]), "kml lon,lat,alt");
+    ++tuples;
+  }
+  EXPECT_EQ(tuples, scene_->expected_waypoints);
+  size_t folders[2] = {0, 0};
+  int f = 0;
+  for (auto* folder = document->FirstChildElement("Folder"); folder && f < 2;
+       folder = folder->NextSiblingElement("Folder"), ++f) {
+    for (auto* p = folder->FirstChildElement("Placemark"); p; p = p->NextSiblingElement("Placemark")) {
+      ++folders[f];
+      if (auto* cam = p->FirstChildElement("Camera")) {
+        double tilt = std::stod(cam->FirstChildElement("tilt")->GetText());
+        EXPECT_GE(tilt, 0.0);
+        EXPECT_LE(tilt, 90.0);
+      }
+    }
+  }
+  EXPECT_EQ(folders[0], scene_->expected_waypoints);
+  EXPECT_EQ(folders[1], scene_->expected_photos);
+}
+
+TEST_F(ExportTest, GeoJsonCounts) {
+  json g = json::parse(ReadText(out_ / "flight.geojson"));
+  EXPECT_EQ(g["type"], "FeatureCollection");
+  size_t points = 0, photos = 0, lines = 0;
+  for (const json& f : g["features"]) {
+    EXPECT_EQ(f["type"], "Feature");
+    if (f["geometry"]["type"] == "LineString") {
+      ++lines;
+      EXPECT_EQ(f["geometry"]["coordinates"].size(), scene_->expected_waypoints);
+    } else {
+      ASSERT_EQ(f["geometry"]["type"], "Point");
+      ++points;
+      const json& c = f["geometry"]["coordinates"];
+      ExpectInDenHaag(c[1], c[0], "geojson lon,lat");
+      photos += f["properties"]["photos"].size();
+    }
+  }
+  EXPECT_EQ(lines, 1u);
+  EXPECT_EQ(points, scene_->expected_waypoints);
+  EXPECT_EQ(photos, scene_->expected_photos);
+}
+
+TEST_F(ExportTest, PlanCsvAndSummaryAgreeWithSolution) {
+  auto lines = Lines(ReadText(out_ / "plan.csv"));
+  auto head = Split(lines[0], ',');
+  ASSERT_EQ(head.size(), 13u);
+  std::set<std::string> waypoints;
+  size_t photos = 0;
+  for (size_t i = 1; i < lines.size(); ++i) {
+    auto f = Split(lines[i], ',');
+    ASSERT_EQ(f.size(), 13u);
+    waypoints.insert(f[0]);
+    photos += f[11] == "1";
+    ExpectInDenHaag(std::stod(f[6]), std::stod(f[7]), "plan.csv");
+  }
+  EXPECT_EQ(waypoints.size(), scene_->expected_waypoints);
+  EXPECT_EQ(photos, scene_->expected_photos);
+
+  json s = json::parse(ReadText(out_ / "summary.json"));
+  EXPECT_EQ(s["counts"]["waypoints"], scene_->expected_waypoints);
+  EXPECT_EQ(s["counts"]["photos"], scene_->expected_photos);
+  EXPECT_EQ(s["counts"]["transit_waypoints"], 1);
+  EXPECT_EQ(s["counts"]["legs"], scene_->sol.tour.size());
+  EXPECT_NEAR(s["flight"]["energy_j"].get<double>(), scene_->sol.energy_j, 1e-2);
+  EXPECT_NEAR(s["flight"]["energy_wh"].get<double>(), scene_->sol.energy_j / 3600, 1e-3);
+  // The expanded path has the graph's lengths (closure edge = its path).
+  EXPECT_NEAR(s["flight"]["length_m"].get<double>(), s["flight"]["graph_length_m"].get<double>(), 1e-2);
+  double t = s["flight"]["length_m"].get<double>() / 8.0 + 2.0 * scene_->expected_photos;
+  EXPECT_NEAR(s["flight"]["flight_time_s"].get<double>(), t, 0.1);
+  double usable = 77 * 0.75;
+  EXPECT_EQ(s["flight"]["batteries"].get<long long>(),
+            std::max(1LL, static_cast<long long>(std::ceil(scene_->sol.energy_j / 3600 / usable))));
+  EXPECT_EQ(s["coverage"]["visibility_given"], true);
+  ExpectInDenHaag(s["georef"]["takeoff_lat_deg"], s["georef"]["takeoff_lon_deg"], "summary");
+  // The takeoff point is the ground under the start (z = 0 in the synthetic scene).
+  EXPECT_NEAR(s["georef"]["takeoff_local"][2].get<double>(), 0.0, 1e-3);
+}
+
+TEST_F(ExportTest, ScenePlyCounts) {
+  std::ifstream in(out_ / "scene.ply");
+  std::string line;
+  std::map<std::string, size_t> elements;
+  std::getline(in, line);
+  ASSERT_EQ(line, "ply");
+  while (std::getline(in, line) && line != "end_header") {
+    std::stringstream ss(line);
+    std::string word, name;
+    size_t count;
+    ss >> word;
+    if (word == "element") { ss >> name >> count; elements[name] = count; }
+  }
+  const size_t q = scene_->expected_photos, wp = scene_->expected_waypoints;
+  EXPECT_EQ(elements["vertex"], scene_->s.num_vertices() + wp + 5 * q);
+  EXPECT_EQ(elements["face"], scene_->s.num_faces() + 4 * q);
+  EXPECT_EQ(elements["edge"], wp - 1 + 8 * q);
+  size_t body = 0;
+  while (std::getline(in, line)) ++body;
+  EXPECT_EQ(body, elements["vertex"] + elements["face"] + elements["edge"]);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Geo-reference
+
+TEST(GeoReference, ProjectedRoundTripWithinOneCentimetre) {
+  auto geo = GeoReference::FromCrs("EPSG:7415", kDenHaagOrigin, "surface.h5");
+  for (double x : {0.0, 350.0, 787.0})
+    for (double y : {0.0, 300.0, 672.0})
+      for (double z : {0.0, 40.0}) {
+        Geodetic g = geo.ToWgs84({x, y, z});
+        ExpectInDenHaag(g.lat_deg, g.lon_deg, "tile");
+        auto back = geo.FromWgs84(g);
+        EXPECT_NEAR(back[0], x, 0.01);
+        EXPECT_NEAR(back[1], y, 0.01);
+        EXPECT_NEAR(back[2], z, 0.01);
+      }
+  // The CityJSON URL form of the same CRS gives the same position.
+  auto url = GeoReference::FromCrs("https://www.opengis.net/def/crs/EPSG/0/7415", kDenHaagOrigin, "s");
+  Geodetic a = geo.ToWgs84({10, 20, 0}), b = url.ToWgs84({10, 20, 0});
+  EXPECT_DOUBLE_EQ(a.lat_deg, b.lat_deg);
+  EXPECT_DOUBLE_EQ(a.lon_deg, b.lon_deg);
+}
+
+TEST(GeoReference, LocalEnuRoundTripAndScale) {
+  GeoOrigin o{47.3769, 8.5417, 408.0};
+  std::array<double, 3> origin = {100, -50, 2};  // source = local + origin
+  auto geo = GeoReference::FromGeoOrigin(o, origin);
+  // The mesh file's (0,0,0) (local = -origin) is the geo origin itself.
+  Geodetic g0 = geo.ToWgs84({-100, 50, -2});
+  EXPECT_NEAR(g0.lat_deg, o.lat_deg, 1e-9);
+  EXPECT_NEAR(g0.lon_deg, o.lon_deg, 1e-9);
+  EXPECT_NEAR(g0.alt_m, o.alt_m, 1e-4);
+  // 1 km north and east, checked against the WGS84 radii of curvature (independent maths).
+  const double a = 6378137.0, f = 1 / 298.257223563, e2 = f * (2 - f);
+  double phi = o.lat_deg * kPi / 180, w = std::sqrt(1 - e2 * std::sin(phi) * std::sin(phi));
+  double m = a * (1 - e2) / (w * w * w), n = a / w;
+  Geodetic gn = geo.ToWgs84({-100, 1050, -2});
+  EXPECT_NEAR((gn.lat_deg - o.lat_deg) * kPi / 180 * m, 1000.0, 0.1);
+  EXPECT_NEAR(gn.lon_deg, o.lon_deg, 1e-9);
+  Geodetic ge = geo.ToWgs84({900, 50, -2});
+  EXPECT_NEAR((ge.lon_deg - o.lon_deg) * kPi / 180 * n * std::cos(phi), 1000.0, 0.2);
+  for (double x : {-500.0, 0.0, 800.0})
+    for (double y : {-300.0, 0.0, 900.0}) {
+      auto back = geo.FromWgs84(geo.ToWgs84({x, y, 30}));
+      EXPECT_NEAR(back[0], x, 0.01);
+      EXPECT_NEAR(back[1], y, 0.01);
+      EXPECT_NEAR(back[2], 30, 0.01);
+    }
+}
+
+TEST(GeoReference, HeadingsFollowNorthClockwise) {
+  auto enu = GeoReference::FromGeoOrigin({52.08, 4.3, 0}, {0, 0, 0});
+  EXPECT_NEAR(enu.TrueHeadingDeg({0, 0, 0}, 90), 0.0, 1e-3);    // +Y is north
+  EXPECT_NEAR(enu.TrueHeadingDeg({0, 0, 0}, 0), 90.0, 1e-3);    // +X is east
+  EXPECT_NEAR(enu.TrueHeadingDeg({0, 0, 0}, 180), 270.0, 1e-3); // -X is west
+  EXPECT_NEAR(enu.TrueHeadingDeg({0, 0, 0}, -90), 180.0, 1e-3); // -Y is south
+}
+
+TEST(GeoReference, GridConvergenceMatchesProjFactors) {
+  // RD New at Den Haag, west of the projection centre (5.387639 E): grid north points east of
+  // true north... i.e. its true azimuth is negative there.
+  auto geo = GeoReference::FromCrs("EPSG:28992", kDenHaagOrigin, "surface.h5");
+  Geodetic g = geo.ToWgs84({400, 300, 0});
+  double conv = geo.GridConvergenceDeg({400, 300, 0});
+  PJ_CONTEXT* ctx = proj_context_create();
+  PJ* rd = proj_create(ctx, "EPSG:28992");
+  ASSERT_NE(rd, nullptr);
+  PJ_COORD lp = proj_coord(g.lon_deg * kPi / 180, g.lat_deg * kPi / 180, 0, 0);
+  PJ_FACTORS fac = proj_factors(rd, lp);
+  double proj_conv = fac.meridian_convergence * 180 / kPi;
+  proj_destroy(rd);
+  proj_context_destroy(ctx);
+  EXPECT_GT(std::fabs(proj_conv), 0.5);  // about 0.85° at 4.3 E
+  EXPECT_NEAR(std::fabs(conv), std::fabs(proj_conv), 0.02);
+  EXPECT_LT(conv, 0.0);
+  // A heading along grid north is corrected by exactly the convergence.
+  EXPECT_NEAR(Wrap180(geo.TrueHeadingDeg({400, 300, 0}, 90.0)), conv, 1e-9);
+  EXPECT_NEAR(Wrap180(geo.TrueHeadingDeg({400, 300, 0}, 0.0) - 90.0), conv, 0.02);
+}
+
+TEST(GeoReference, ParseGeoOriginForms) {
+  auto a = ParseGeoOrigin("52.1,4.3,12");
+  EXPECT_DOUBLE_EQ(a.lat_deg, 52.1);
+  EXPECT_DOUBLE_EQ(a.lon_deg, 4.3);
+  EXPECT_DOUBLE_EQ(a.alt_m, 12);
+  auto b = ParseGeoOrigin(R"({"lat": 47.5, "lon": 8.5, "alt": 400})");
+  EXPECT_DOUBLE_EQ(b.alt_m, 400);
+  auto c = ParseGeoOrigin("[1, 2]");
+  EXPECT_DOUBLE_EQ(c.alt_m, 0);
+  EXPECT_THROW(ParseGeoOrigin("91,0,0"), UsageError);
+  EXPECT_THROW(ParseGeoOrigin("a,b,c"), UsageError);
+  EXPECT_THROW(ParseGeoOrigin("1"), UsageError);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Local meshes, bad input, atomic output
+
+TEST(ExportLocal, GeoOriginPlacesTheFlight) {
+  fs::path root = fs::temp_directory_path() / ("viewtour_export_local_" + std::to_string(getpid()));
+  fs::remove_all(root);
+  Scene sc = MakeScene(root, "", {1000, 2000, 5}, 12);
+  ExportOptions opt;
+  opt.geo_origin = GeoOrigin{47.3769, 8.5417, 408.0};
+  auto r = RunExport(opt, Inputs(sc, root / "out", false));
+  json plan = json::parse(ReadText(root / "out" / "mission.plan"));
+  double lat = plan["mission"]["plannedHomePosition"][0], lon = plan["mission"]["plannedHomePosition"][1];
+  // The start is at local (-60,-60), i.e. file coordinates (940, 1940) from the geo origin.
+  EXPECT_NEAR((lat - 47.3769) * 111195, 1940, 15);
+  EXPECT_NEAR((lon - 8.5417) * 111195 * std::cos(47.3769 * kPi / 180), 940, 15);
+  EXPECT_EQ(r.summary["coverage"]["visibility_given"], false);
+  std::string html = ReadText(root / "out" / "report.html");
+  EXPECT_NE(html.find("No visibility.h5 was given"), std::string::npos);
+  fs::remove_all(root);
+}
+
+TEST(ExportBadInput, LocalMeshWithoutGeoOriginNeedsNonGeographicFormats) {
+  fs::path root = fs::temp_directory_path() / ("viewtour_export_nogeo_" + std::to_string(getpid()));
+  fs::remove_all(root);
+  Scene sc = MakeScene(root, "", {0, 0, 0}, 12);
+  try {
+    RunExport(ExportOptions{}, Inputs(sc, root / "out"));
+    FAIL() << "expected an error";
+  } catch (const UsageError& e) {
+    EXPECT_NE(std::string(e.what()).find("geo_origin"), std::string::npos) << e.what();
+  }
+  EXPECT_FALSE(fs::exists(root / "out"));
+  ExportOptions opt;
+  opt.formats = ParseFormats("csv,ply,report");
+  auto r = RunExport(opt, Inputs(sc, root / "out"));
+  EXPECT_TRUE(fs::exists(root / "out" / "plan.csv"));
+  EXPECT_TRUE(fs::exists(root / "out" / "report.html"));
+  EXPECT_FALSE(fs::exists(root / "out" / "mission.plan"));
+  fs::remove_all(root);
+}
+
+TEST(ExportBadInput, UnknownCrsIsAnInputError) {
+  fs::path root = fs::temp_directory_path() / ("viewtour_export_crs_" + std::to_string(getpid()));
+  fs::remove_all(root);
+  Scene sc = MakeScene(root, "EPSG:999999", {0, 0, 0}, 12);
+  try {
+    RunExport(ExportOptions{}, Inputs(sc, root / "out"));
+    FAIL() << "expected an error";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("EPSG:999999"), std::string::npos) << e.what();
+  }
+  EXPECT_FALSE(fs::exists(root / "out"));
+  fs::remove_all(root);
+}
+
+TEST(ExportBadInput, SolutionFromAnotherInstanceLeavesTheOldFolder) {
+  fs::path root = fs::temp_directory_path() / ("viewtour_export_other_" + std::to_string(getpid()));
+  fs::remove_all(root);
+  Scene a = MakeScene(root, "EPSG:7415", kDenHaagOrigin, 12, "_a");
+  Scene b = MakeScene(root, "EPSG:7415", kDenHaagOrigin, 14, "_b");
+  fs::create_directories(root / "out");
+  { std::ofstream(root / "out" / "old.txt") << "previous export"; }
+  ExportInputs in = Inputs(a, root / "out");
+  in.solution = b.solution;
+  try {
+    RunExport(ExportOptions{}, in);
+    FAIL() << "expected an error";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("different"), std::string::npos) << e.what();
+  }
+  EXPECT_TRUE(fs::exists(root / "out" / "old.txt"));
+  EXPECT_FALSE(fs::exists(root / "out" / "mission.plan"));
+  // A good run replaces the folder as a whole.
+  RunExport(ExportOptions{}, Inputs(a, root / "out"));
+  EXPECT_FALSE(fs::exists(root / "out" / "old.txt"));
+  EXPECT_TRUE(fs::exists(root / "out" / "mission.plan"));
+  for (const auto& e : fs::directory_iterator(root)) {
+    EXPECT_EQ(e.path().filename().string().find(".out."), std::string::npos) << e.path();
+  }
+  fs::remove_all(root);
+}
+
+TEST(ExportBadInput, TourEdgeMissingFromGraph) {
+  fs::path root = fs::temp_directory_path() / ("viewtour_export_edge_" + std::to_string(getpid()));
+  fs::remove_all(root);
+  Scene sc = MakeScene(root, "EPSG:7415", kDenHaagOrigin, 12);
+  SolutionData sol = sc.sol;
+  std::swap(sol.tour[3], sol.tour[6]);  // 4 -> 7 is not an edge
+  EXPECT_THROW(BuildFlight(sc.v, sc.g, sol, "solution.h5"), InputError);
+  fs::remove_all(root);
+}
+
+// ---------------------------------------------------------------------------------------------
+// The executable, and the report in a real browser
+
+namespace {
+int RunShell(const std::string& cmd) {
+  int rc = std::system(cmd.c_str());
+  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+}
+}  // namespace
+
+TEST(ExportExecutable, RunsAndMapsBadInputToExit3) {
+  fs::path root = fs::temp_directory_path() / ("viewtour_export_exe_" + std::to_string(getpid()));
+  fs::remove_all(root);
+  Scene a = MakeScene(root, "EPSG:7415", kDenHaagOrigin, 12, "_a");
+  Scene b = MakeScene(root, "EPSG:7415", kDenHaagOrigin, 14, "_b");
+  std::string base = std::string(VIEWTOUR_EXPORT_EXE) + " --log_level error --surface " +
+                     a.surface + " --viewpoints " + a.viewpoints + " --graph " + a.graph +
+                     " --visibility " + a.visibility;
+  EXPECT_EQ(RunShell(base + " --solution " + a.solution + " --output " + (root / "ok").string() +
+                " --speed_m_s 10 --firmware ardupilot"), 0);
+  json plan = json::parse(ReadText(root / "ok" / "mission.plan"));
+  EXPECT_EQ(plan["mission"]["firmwareType"], 3);
+  EXPECT_EQ(RunShell(base + " --solution " + b.solution + " --output " + (root / "bad").string() +
+                " 2>/dev/null"), 3);
+  EXPECT_FALSE(fs::exists(root / "bad"));
+  EXPECT_EQ(RunShell(base + " --solution " + a.solution + " --output " + (root / "bad").string() +
+                " --formats nonsense 2>/dev/null"), 2);
+  fs::remove_all(root);
+}
+
+TEST_F(ExportTest, ReportRendersInHeadlessChromium) {
+  std::string html = ReadText(out_ / "report.html");
+  EXPECT_EQ(html.find("<script"), std::string::npos);
+  EXPECT_EQ(html.find("http://"), html.find("http://www.w3.org/2000/svg"));  // no external links
+  size_t svgs = 0;
+  for (size_t p = html.find("<svg"); p != std::string::npos; p = html.find("<svg", p + 1)) ++svgs;
+  EXPECT_EQ(svgs, 4u);
+  if (!fs::exists("/usr/bin/chromium")) GTEST_SKIP() << "chromium is not installed";
+  fs::path profile = root_ / "chromium_profile";
+  fs::path shot = root_ / "report.png";
+  fs::path dom = root_ / "report_dom.html";
+  std::string flags = "timeout 90 /usr/bin/chromium --headless --no-sandbox --disable-gpu "
+                      "--disable-quic --no-first-run --disable-background-networking "
+                      "--disable-component-update --disable-sync --disable-dev-shm-usage "
+                      "--user-data-dir=" + profile.string() + " ";
+  std::string url = "file://" + (out_ / "report.html").string();
+  RunShell(flags + "--screenshot=" + shot.string() + " --window-size=1200,3000 " + url +
+      " >/dev/null 2>&1");
+  ASSERT_TRUE(fs::exists(shot));
+  EXPECT_GT(fs::file_size(shot), 20000u);
+  RunShell(flags + "--dump-dom " + url + " >" + dom.string() + " 2>/dev/null");
+  std::string rendered = ReadText(dom);
+  size_t rendered_svgs = 0;
+  for (size_t p = rendered.find("<svg"); p != std::string::npos; p = rendered.find("<svg", p + 1)) {
+    ++rendered_svgs;
+  }
+  EXPECT_EQ(rendered_svgs, 4u);
+  EXPECT_NE(rendered.find("GA convergence"), std::string::npos);
+  EXPECT_NE(rendered.find("Coverage map"), std::string::npos);
+  EXPECT_NE(rendered.find("Energy per leg"), std::string::npos);
+  EXPECT_NE(rendered.find("Views per sample"), std::string::npos);
+}

@@ -18,5 +18,6 @@ if(graph_tests)
   target_compile_definitions(graph_test PRIVATE
     VIEWTOUR_SHARED_DATASETS="${VIEWTOUR_SHARED_DATASETS}"
     VIEWTOUR_GRAPH_EXE="$<TARGET_FILE:viewtour-graph>")
+  add_dependencies(graph_test viewtour-graph)
   gtest_discover_tests(graph_test DISCOVERY_TIMEOUT 60)
 endif()

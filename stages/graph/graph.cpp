@@ -491,6 +491,7 @@ GraphData RunGraph(const GraphOptions& options, const SurfaceData& surface,
   // that is not adjacent.
   auto t_closure = std::chrono::steady_clock::now();
   std::vector<SourceClosure> closure(n);
+  std::vector<uint32_t> closure_targets(n, 0);  // non-adjacent kept pairs within r_c, per source
   if (r_c > 0 && n > 1) {
     PointGrid grid(pos, r_c);
     const double detour = options.closure_max_detour;
@@ -541,6 +542,7 @@ GraphData RunGraph(const GraphOptions& options, const SurfaceData& surface,
             push(v, c + coeff.Energy(pu, P(v)), u);
           }
         }
+        closure_targets[i] = targets.size();
         SourceClosure& out = closure[i];
         std::vector<uint32_t> path;
         for (uint32_t t : targets) {
@@ -566,8 +568,9 @@ GraphData RunGraph(const GraphOptions& options, const SurfaceData& surface,
   // 5. CSR, dst ascending per source: direct and closure edges are disjoint sets.
   g.src_ptr.assign(n + 1, 0);
   g.via_ptr.assign(1, 0);
-  uint64_t closure_edges = 0, via_total = 0;
+  uint64_t closure_edges = 0, via_total = 0, closure_pairs = 0;
   for (size_t i = 0; i < n; ++i) {
+    closure_pairs += closure_targets[i];
     const std::vector<uint32_t>& direct = adj[i];
     const SourceClosure& c = closure[i];
     size_t a = 0, b = 0, via_pos = 0;
@@ -598,6 +601,13 @@ GraphData RunGraph(const GraphOptions& options, const SurfaceData& surface,
   size_t kept = n - dropped;
   double seconds = Seconds(t_start);
   uint64_t edges = g.dst.size();
+  if (r_c > 0) {
+    spdlog::info("closure: {} of {} non-adjacent pairs within {:.2f} m got a path edge (the rest "
+                 "cost more than {} x the straight line), {:.2f} intermediate viewpoints each on "
+                 "average",
+                 closure_edges, closure_pairs, r_c, options.closure_max_detour,
+                 closure_edges > 0 ? double(via_total) / double(closure_edges) : 0.0);
+  }
   spdlog::info("{} edges ({} direct, {} closure, {} start links), {} pairs tested, {:.1f} s "
                "({:.0f} edges/s)",
                edges, edges - closure_edges, closure_edges, start_links, pairs_tested, seconds,
@@ -611,6 +621,8 @@ GraphData RunGraph(const GraphOptions& options, const SurfaceData& surface,
       {"direct_edges", double(edges - closure_edges)},
       {"closure_edges", double(closure_edges)},
       {"closure_via_total", double(via_total)},
+      {"closure_pairs", double(closure_pairs)},
+      {"closure_pairs_over_detour", double(closure_pairs - closure_edges)},
       {"start_links", double(start_links)},
       {"start_links_beyond_radius", double(start_links_new)},
       {"pairs_tested", double(pairs_tested)},

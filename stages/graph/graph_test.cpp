@@ -515,13 +515,30 @@ TEST_F(GraphExecutable, WritesAGraphThatRecordsItsInputs) {
 }
 
 TEST_F(GraphExecutable, ByteIdenticalForOneAndTwoThreads) {
+  // The random city of RunGraph.OneAndTwoThreadsGiveTheSameGraph, written as artifacts.
+  RandomScene scene = MakeRandomScene();
+  scene.mesh.surface.points = {0, 0, 0};
+  scene.mesh.surface.normals = {0, 0, 1};
+  scene.mesh.surface.sample_face = {0};
+  scene.mesh.surface.sample_spacing = 1;
+  std::string surface = (dir_ / "city_surface.h5").string();
+  std::string viewpoints = (dir_ / "city_viewpoints.h5").string();
+  ArtifactHeader hs;
+  hs.producer = "graph_test";
+  WriteSurface(surface, hs, scene.mesh.surface);
+  ArtifactHeader hv;
+  hv.producer = "graph_test";
+  hv.inputs = nlohmann::json::array({InputEntry("surface", surface)});
+  WriteViewpoints(viewpoints, hv, scene.viewpoints);
+  std::string inputs = "--surface " + surface + " --viewpoints " + viewpoints;
   std::string a = (dir_ / "a.h5").string(), b = (dir_ / "b.h5").string();
   std::string env = "SOURCE_DATE_EPOCH=1700000000";
-  ASSERT_EQ(Run(Inputs() + " --output " + a + " --adjacency_radius 16 --threads 1", env), 0)
-      << Log();
-  ASSERT_EQ(Run(Inputs() + " --output " + b + " --adjacency_radius 16 --threads 2", env), 0)
-      << Log();
+  ASSERT_EQ(Run(inputs + " --output " + a + " --threads 1", env), 0) << Log();
+  ASSERT_EQ(Run(inputs + " --output " + b + " --threads 2", env), 0) << Log();
   EXPECT_EQ(Bytes(a), Bytes(b));
+  GraphData g = ReadGraph(a);
+  EXPECT_GT(g.stats.at("closure_edges"), 0);
+  EXPECT_EQ(g.stats.at("seconds"), 0);  // timings are 0 in reproducible mode
 }
 
 TEST_F(GraphExecutable, WrongSchemaIsRefused) {

@@ -1,6 +1,7 @@
 // graph-bench-surface: a stand-in for viewtour-surface used only by tools/bench-graph when the
 // surface stage is not built. Reads a triangulated OBJ (v/f lines, Z up) and writes surface.h5
 // with area-weighted random samples thinned to the spacing (no CGAL cleaning). Not a stage.
+#include <Eigen/Geometry>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -8,8 +9,6 @@
 #include <random>
 #include <sstream>
 #include <unordered_map>
-
-#include <Eigen/Geometry>
 
 #include "common/artifacts.h"
 
@@ -53,12 +52,14 @@ int main(int argc, char** argv) {
   std::uniform_real_distribution<double> u(0, 1);
   std::unordered_map<int64_t, std::vector<uint32_t>> grid;
   auto key = [&](const Eigen::Vector3d& p, int dx, int dy, int dz) {
-    int64_t x = int64_t(std::floor(p.x() / spacing)) + dx, y = int64_t(std::floor(p.y() / spacing)) + dy,
+    int64_t x = int64_t(std::floor(p.x() / spacing)) + dx,
+            y = int64_t(std::floor(p.y() / spacing)) + dy,
             z = int64_t(std::floor(p.z() / spacing)) + dz;
     return (x * 73856093) ^ (y * 19349663) ^ (z * 83492791);
   };
   for (size_t f = 0; f < s.num_faces(); ++f) {
-    Eigen::Vector3d a = vtx(s.faces[3 * f]), b = vtx(s.faces[3 * f + 1]), c = vtx(s.faces[3 * f + 2]);
+    Eigen::Vector3d a = vtx(s.faces[3 * f]), b = vtx(s.faces[3 * f + 1]),
+                    c = vtx(s.faces[3 * f + 2]);
     Eigen::Vector3d n = (b - a).cross(c - a);
     double area = 0.5 * n.norm();
     if (area <= 1e-12) continue;

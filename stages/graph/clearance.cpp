@@ -1,10 +1,9 @@
 #include "stages/graph/clearance.h"
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <limits>
-
-#include <Eigen/Geometry>
 
 namespace viewtour {
 

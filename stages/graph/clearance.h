@@ -4,10 +4,9 @@
 // triangles an Embree point query finds near each piece of the segment. Local frame, metres.
 #pragma once
 
+#include <Eigen/Core>
 #include <cstdint>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "common/ray_scene.h"
 

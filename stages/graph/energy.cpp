@@ -8,8 +8,7 @@ namespace viewtour {
 double EnergyCoefficients::Energy(const Eigen::Vector3d& from, const Eigen::Vector3d& to) const {
   double d = (to - from).norm();
   double dh = to.z() - from.z();
-  return c_h_j_per_m * d + c_up_j_per_m * std::max(dh, 0.0) +
-         c_down_j_per_m * std::max(-dh, 0.0);
+  return c_h_j_per_m * d + c_up_j_per_m * std::max(dh, 0.0) + c_down_j_per_m * std::max(-dh, 0.0);
 }
 
 double ZengAirframe::ProfilePowerW() const {
@@ -56,8 +55,8 @@ double ZengAirframe::DescentPowerW(double v) const {
   // hover value as in the vortex-ring region), the weight returning W·v.
   double v0 = HoverInducedVelocity();
   double vi = std::sqrt(v * v / 4 + v0 * v0) + v / 2;
-  return std::max(0.0, ProfilePowerW() - weight_n * v +
-                           (1 + induced_correction) * weight_n * vi + ParasitePowerW(*this, v));
+  return std::max(0.0, ProfilePowerW() - weight_n * v + (1 + induced_correction) * weight_n * vi +
+                           ParasitePowerW(*this, v));
 }
 
 EnergyCoefficients ZengCoefficients(const ZengAirframe& a) {

@@ -9,9 +9,9 @@ namespace viewtour {
 
 // e_ij = c_h·d + c_up·max(Δh, 0) + c_down·max(−Δh, 0), d the 3D distance, Δh = z_j − z_i.
 struct EnergyCoefficients {
-  double c_h_j_per_m = 20;     // per metre flown (3D distance)
-  double c_up_j_per_m = 119;   // per metre climbed
-  double c_down_j_per_m = 166; // per metre descended
+  double c_h_j_per_m = 20;      // per metre flown (3D distance)
+  double c_up_j_per_m = 119;    // per metre climbed
+  double c_down_j_per_m = 166;  // per metre descended
 
   // Energy in joules of the straight flight from `from` to `to`.
   double Energy(const Eigen::Vector3d& from, const Eigen::Vector3d& to) const;
@@ -34,9 +34,9 @@ struct ZengAirframe {
   double climb_speed_m_s = 3;        // vertical climb speed for c_up
   double descent_speed_m_s = 2;      // vertical descent speed for c_down
 
-  double ProfilePowerW() const;            // P0 = δ/8 ρ s A Ω³ R³
-  double InducedPowerW() const;            // Pi = (1 + k) W^{3/2} / sqrt(2 ρ A)
-  double HoverInducedVelocity() const;     // v0 = sqrt(W / (2 ρ A))
+  double ProfilePowerW() const;         // P0 = δ/8 ρ s A Ω³ R³
+  double InducedPowerW() const;         // Pi = (1 + k) W^{3/2} / sqrt(2 ρ A)
+  double HoverInducedVelocity() const;  // v0 = sqrt(W / (2 ρ A))
   double HoverPowerW() const { return ProfilePowerW() + InducedPowerW(); }
   // Level flight at speed v (Zeng 2019 eq. 12).
   double LevelPowerW(double v_m_s) const;

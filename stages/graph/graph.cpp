@@ -1,15 +1,15 @@
 #include "stages/graph/graph.h"
 
+#include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
 #include <limits>
 #include <queue>
-
-#include <tbb/blocked_range.h>
-#include <tbb/enumerable_thread_specific.h>
-#include <tbb/parallel_for.h>
 
 #include "common/error.h"
 #include "common/log.h"
@@ -180,7 +180,8 @@ class PointGrid {
     // Keep the grid no larger than a few cells per point, whatever the radius asked for.
     for (;;) {
       Vec3 ext = (hi - lo_) / cell_;
-      double cells = (std::floor(ext.x()) + 1) * (std::floor(ext.y()) + 1) * (std::floor(ext.z()) + 1);
+      double cells =
+          (std::floor(ext.x()) + 1) * (std::floor(ext.y()) + 1) * (std::floor(ext.z()) + 1);
       if (cells <= 4.0 * double(n) + 64) break;
       cell_ *= 1.5;
     }
@@ -263,7 +264,7 @@ double MedianNearestNeighbourDistance(const std::vector<double>& positions) {
     for (size_t i = r.begin(); i != r.end(); ++i) {
       Vec3 p = Position(positions, i);
       double best2 = std::numeric_limits<double>::infinity();
-      for (double radius = guess; ; radius *= 2) {
+      for (double radius = guess;; radius *= 2) {
         grid.ForEachWithin(p, radius, [&](uint32_t j, double d2) {
           if (j != i) best2 = std::min(best2, d2);
         });
@@ -332,17 +333,17 @@ GraphData RunGraph(const GraphOptions& options, const SurfaceData& surface,
   g.clearance = options.clearance;
 
   double median_spacing = MedianNearestNeighbourDistance(pos);
-  double r_a = options.adjacency_radius ? *options.adjacency_radius
-                                        : kAutoAdjacencyFactor * median_spacing;
+  double r_a =
+      options.adjacency_radius ? *options.adjacency_radius : kAutoAdjacencyFactor * median_spacing;
   double r_c = options.path_closure_radius ? *options.path_closure_radius : 2 * r_a;
   g.adjacency_radius = r_a;
   g.path_closure_radius = r_c;
-  spdlog::info("{} viewpoints, median spacing {:.2f} m, adjacency radius {:.2f} m{}, clearance "
-               "{:.2f} m, closure radius {:.2f} m, energy {} (c_h {:.3f}, c_up {:.3f}, c_down "
-               "{:.3f} J/m)",
-               n, median_spacing, r_a, options.adjacency_radius ? "" : " (auto)",
-               options.clearance, r_c, options.energy_model, coeff.c_h_j_per_m,
-               coeff.c_up_j_per_m, coeff.c_down_j_per_m);
+  spdlog::info(
+      "{} viewpoints, median spacing {:.2f} m, adjacency radius {:.2f} m{}, clearance "
+      "{:.2f} m, closure radius {:.2f} m, energy {} (c_h {:.3f}, c_up {:.3f}, c_down "
+      "{:.3f} J/m)",
+      n, median_spacing, r_a, options.adjacency_radius ? "" : " (auto)", options.clearance, r_c,
+      options.energy_model, coeff.c_h_j_per_m, coeff.c_up_j_per_m, coeff.c_down_j_per_m);
 
   SegmentClearance scene(surface.vertices, surface.faces);
 
@@ -351,19 +352,21 @@ GraphData RunGraph(const GraphOptions& options, const SurfaceData& surface,
   // distance to the mesh.
   std::vector<double> required(n, options.clearance);
   if (options.clearance > 0) {
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 256), [&](const tbb::blocked_range<size_t>& r) {
-      for (size_t i = r.begin(); i != r.end(); ++i) {
-        double d = scene.PointDistance(P(i), options.clearance);
-        if (d < options.clearance) required[i] = 0.9 * d;
-      }
-    });
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 256),
+                      [&](const tbb::blocked_range<size_t>& r) {
+                        for (size_t i = r.begin(); i != r.end(); ++i) {
+                          double d = scene.PointDistance(P(i), options.clearance);
+                          if (d < options.clearance) required[i] = 0.9 * d;
+                        }
+                      });
   }
   size_t tight = 0;
   for (size_t i = 0; i < n; ++i) tight += required[i] < options.clearance;
   if (tight > 0) {
-    spdlog::warn("{} viewpoint(s) lie closer than the clearance {:.2f} m to the mesh{}; their "
-                 "edges keep 0.9 x their own distance",
-                 tight, options.clearance, required[0] < options.clearance ? " (the start too)" : "");
+    spdlog::warn(
+        "{} viewpoint(s) lie closer than the clearance {:.2f} m to the mesh{}; their "
+        "edges keep 0.9 x their own distance",
+        tight, options.clearance, required[0] < options.clearance ? " (the start too)" : "");
   }
   auto pair_clearance = [&](size_t i, size_t j) { return std::min(required[i], required[j]); };
 
@@ -374,21 +377,22 @@ GraphData RunGraph(const GraphOptions& options, const SurfaceData& surface,
   if (r_a > 0 && n > 1) {
     PointGrid grid(pos, r_a);
     Progress progress("graph adjacency", n, "viewpoints");
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 16), [&](const tbb::blocked_range<size_t>& r) {
-      std::vector<uint32_t> candidates;
-      for (size_t i = r.begin(); i != r.end(); ++i) {
-        candidates.clear();
-        grid.ForEachWithin(P(i), r_a, [&](uint32_t j, double) {
-          if (j > i) candidates.push_back(j);
-        });
-        std::sort(candidates.begin(), candidates.end());
-        tested[i] = candidates.size();
-        for (uint32_t j : candidates) {
-          if (scene.Clear(P(i), P(j), pair_clearance(i, j))) up[i].push_back(j);
-        }
-        progress.Add();
-      }
-    });
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 16),
+                      [&](const tbb::blocked_range<size_t>& r) {
+                        std::vector<uint32_t> candidates;
+                        for (size_t i = r.begin(); i != r.end(); ++i) {
+                          candidates.clear();
+                          grid.ForEachWithin(P(i), r_a, [&](uint32_t j, double) {
+                            if (j > i) candidates.push_back(j);
+                          });
+                          std::sort(candidates.begin(), candidates.end());
+                          tested[i] = candidates.size();
+                          for (uint32_t j : candidates) {
+                            if (scene.Clear(P(i), P(j), pair_clearance(i, j))) up[i].push_back(j);
+                          }
+                          progress.Add();
+                        }
+                      });
     progress.Finish();
   }
   std::vector<std::vector<uint32_t>> adj(n);
@@ -411,9 +415,8 @@ GraphData RunGraph(const GraphOptions& options, const SurfaceData& surface,
     for (size_t k = 0; k + 1 < n; ++k) order[k] = uint32_t(k + 1);
     std::vector<double> d2(n);
     for (size_t j = 0; j < n; ++j) d2[j] = (P(j) - P(0)).squaredNorm();
-    std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) {
-      return d2[a] != d2[b] ? d2[a] < d2[b] : a < b;
-    });
+    std::sort(order.begin(), order.end(),
+              [&](uint32_t a, uint32_t b) { return d2[a] != d2[b] ? d2[a] < d2[b] : a < b; });
     const size_t batch = 64;
     std::vector<uint8_t> clear(batch);
     std::vector<uint32_t> linked;
@@ -437,8 +440,8 @@ GraphData RunGraph(const GraphOptions& options, const SurfaceData& surface,
       adj[j].insert(std::lower_bound(adj[j].begin(), adj[j].end(), 0u), 0u);
     }
     if (start_links < size_t(options.start_links)) {
-      spdlog::warn("the start has only {} collision-free link(s) of the {} asked for",
-                   start_links, options.start_links);
+      spdlog::warn("the start has only {} collision-free link(s) of the {} asked for", start_links,
+                   options.start_links);
     }
   }
 
@@ -475,16 +478,17 @@ GraphData RunGraph(const GraphOptions& options, const SurfaceData& surface,
       std::vector<uint32_t>().swap(adj[i]);
       continue;
     }
-    adj[i].erase(std::remove_if(adj[i].begin(), adj[i].end(),
-                                [&](uint32_t j) { return !g.kept[j]; }),
-                 adj[i].end());
+    adj[i].erase(
+        std::remove_if(adj[i].begin(), adj[i].end(), [&](uint32_t j) { return !g.kept[j]; }),
+        adj[i].end());
   }
   spdlog::info("dropped {} of {} viewpoints not reachable from the start (or unable to return)",
                dropped, n);
   if (dropped_mandatory > 0) {
-    spdlog::warn("{} mandatory viewpoint(s) dropped: no collision-free path joins them to the "
-                 "start",
-                 dropped_mandatory);
+    spdlog::warn(
+        "{} mandatory viewpoint(s) dropped: no collision-free path joins them to the "
+        "start",
+        dropped_mandatory);
   }
 
   // 4. Closure edges: the cheapest path (Dijkstra on energy) to every kept viewpoint within r_c
@@ -497,70 +501,72 @@ GraphData RunGraph(const GraphOptions& options, const SurfaceData& surface,
     const double detour = options.closure_max_detour;
     tbb::enumerable_thread_specific<DijkstraWorkspace> workspaces;
     Progress progress("graph closure", n, "viewpoints");
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 8), [&](const tbb::blocked_range<size_t>& r) {
-      DijkstraWorkspace& ws = workspaces.local();
-      ws.Init(n);
-      std::vector<uint32_t> targets;
-      for (size_t i = r.begin(); i != r.end(); ++i) {
-        progress.Add();
-        if (!g.kept[i]) continue;
-        targets.clear();
-        grid.ForEachWithin(P(i), r_c, [&](uint32_t j, double) {
-          if (j != i && g.kept[j] && !std::binary_search(adj[i].begin(), adj[i].end(), j)) {
-            targets.push_back(j);
+    tbb::parallel_for(
+        tbb::blocked_range<size_t>(0, n, 8), [&](const tbb::blocked_range<size_t>& r) {
+          DijkstraWorkspace& ws = workspaces.local();
+          ws.Init(n);
+          std::vector<uint32_t> targets;
+          for (size_t i = r.begin(); i != r.end(); ++i) {
+            progress.Add();
+            if (!g.kept[i]) continue;
+            targets.clear();
+            grid.ForEachWithin(P(i), r_c, [&](uint32_t j, double) {
+              if (j != i && g.kept[j] && !std::binary_search(adj[i].begin(), adj[i].end(), j)) {
+                targets.push_back(j);
+              }
+            });
+            if (targets.empty()) continue;
+            std::sort(targets.begin(), targets.end());
+            double bound = 0;
+            for (uint32_t t : targets) bound = std::max(bound, detour * coeff.Energy(P(i), P(t)));
+            size_t open_targets = targets.size();
+            for (uint32_t t : targets) ws.settled[t] = 2, ws.touched.push_back(t);  // 2 = target
+            auto push = [&](uint32_t v, double c, uint32_t from) {
+              if (c < ws.cost[v]) {
+                if (ws.cost[v] == std::numeric_limits<double>::infinity() && ws.settled[v] == 0) {
+                  ws.touched.push_back(v);
+                }
+                ws.cost[v] = c;
+                ws.pred[v] = from;
+                ws.heap.emplace_back(c, v);
+                std::push_heap(ws.heap.begin(), ws.heap.end(), std::greater<>());
+              }
+            };
+            push(uint32_t(i), 0.0, UINT32_MAX);
+            while (!ws.heap.empty() && open_targets > 0) {
+              std::pop_heap(ws.heap.begin(), ws.heap.end(), std::greater<>());
+              auto [c, u] = ws.heap.back();
+              ws.heap.pop_back();
+              if (c > ws.cost[u] || ws.settled[u] == 1 || ws.settled[u] == 3) continue;
+              if (c > bound) break;
+              if (ws.settled[u] == 2) --open_targets;
+              ws.settled[u] = ws.settled[u] == 2 ? 3 : 1;  // 3 = settled target
+              Vec3 pu = P(u);
+              for (uint32_t v : adj[u]) {
+                if (ws.settled[v] == 1 || ws.settled[v] == 3) continue;
+                push(v, c + coeff.Energy(pu, P(v)), u);
+              }
+            }
+            closure_targets[i] = targets.size();
+            SourceClosure& out = closure[i];
+            std::vector<uint32_t> path;
+            for (uint32_t t : targets) {
+              if (ws.settled[t] != 3 || ws.cost[t] > detour * coeff.Energy(P(i), P(t))) continue;
+              path.clear();
+              for (uint32_t v = t; v != UINT32_MAX; v = ws.pred[v]) path.push_back(v);
+              std::reverse(path.begin(), path.end());  // i ... t
+              double length = 0;
+              for (size_t k = 0; k + 1 < path.size(); ++k)
+                length += (P(path[k + 1]) - P(path[k])).norm();
+              out.dst.push_back(t);
+              out.energy.push_back(ws.cost[t]);
+              out.length.push_back(length);
+              out.via_count.push_back(uint32_t(path.size() - 2));
+              out.via.insert(out.via.end(), path.begin() + 1, path.end() - 1);
+            }
+            ws.Reset();
           }
         });
-        if (targets.empty()) continue;
-        std::sort(targets.begin(), targets.end());
-        double bound = 0;
-        for (uint32_t t : targets) bound = std::max(bound, detour * coeff.Energy(P(i), P(t)));
-        size_t open_targets = targets.size();
-        for (uint32_t t : targets) ws.settled[t] = 2, ws.touched.push_back(t);  // 2 = target
-        auto push = [&](uint32_t v, double c, uint32_t from) {
-          if (c < ws.cost[v]) {
-            if (ws.cost[v] == std::numeric_limits<double>::infinity() && ws.settled[v] == 0) {
-              ws.touched.push_back(v);
-            }
-            ws.cost[v] = c;
-            ws.pred[v] = from;
-            ws.heap.emplace_back(c, v);
-            std::push_heap(ws.heap.begin(), ws.heap.end(), std::greater<>());
-          }
-        };
-        push(uint32_t(i), 0.0, UINT32_MAX);
-        while (!ws.heap.empty() && open_targets > 0) {
-          std::pop_heap(ws.heap.begin(), ws.heap.end(), std::greater<>());
-          auto [c, u] = ws.heap.back();
-          ws.heap.pop_back();
-          if (c > ws.cost[u] || ws.settled[u] == 1 || ws.settled[u] == 3) continue;
-          if (c > bound) break;
-          if (ws.settled[u] == 2) --open_targets;
-          ws.settled[u] = ws.settled[u] == 2 ? 3 : 1;  // 3 = settled target
-          Vec3 pu = P(u);
-          for (uint32_t v : adj[u]) {
-            if (ws.settled[v] == 1 || ws.settled[v] == 3) continue;
-            push(v, c + coeff.Energy(pu, P(v)), u);
-          }
-        }
-        closure_targets[i] = targets.size();
-        SourceClosure& out = closure[i];
-        std::vector<uint32_t> path;
-        for (uint32_t t : targets) {
-          if (ws.settled[t] != 3 || ws.cost[t] > detour * coeff.Energy(P(i), P(t))) continue;
-          path.clear();
-          for (uint32_t v = t; v != UINT32_MAX; v = ws.pred[v]) path.push_back(v);
-          std::reverse(path.begin(), path.end());  // i ... t
-          double length = 0;
-          for (size_t k = 0; k + 1 < path.size(); ++k) length += (P(path[k + 1]) - P(path[k])).norm();
-          out.dst.push_back(t);
-          out.energy.push_back(ws.cost[t]);
-          out.length.push_back(length);
-          out.via_count.push_back(uint32_t(path.size() - 2));
-          out.via.insert(out.via.end(), path.begin() + 1, path.end() - 1);
-        }
-        ws.Reset();
-      }
-    });
     progress.Finish();
   }
   double closure_seconds = Seconds(t_closure);
@@ -585,7 +591,8 @@ GraphData RunGraph(const GraphOptions& options, const SurfaceData& surface,
         g.dst.push_back(c.dst[b]);
         g.energy.push_back(c.energy[b]);
         g.length.push_back(c.length[b]);
-        g.via.insert(g.via.end(), c.via.begin() + via_pos, c.via.begin() + via_pos + c.via_count[b]);
+        g.via.insert(g.via.end(), c.via.begin() + via_pos,
+                     c.via.begin() + via_pos + c.via_count[b]);
         via_pos += c.via_count[b];
         ++b;
         ++closure_edges;
@@ -602,16 +609,18 @@ GraphData RunGraph(const GraphOptions& options, const SurfaceData& surface,
   double seconds = Seconds(t_start);
   uint64_t edges = g.dst.size();
   if (r_c > 0) {
-    spdlog::info("closure: {} of {} non-adjacent pairs within {:.2f} m got a path edge (the rest "
-                 "cost more than {} x the straight line), {:.2f} intermediate viewpoints each on "
-                 "average",
-                 closure_edges, closure_pairs, r_c, options.closure_max_detour,
-                 closure_edges > 0 ? double(via_total) / double(closure_edges) : 0.0);
+    spdlog::info(
+        "closure: {} of {} non-adjacent pairs within {:.2f} m got a path edge (the rest "
+        "cost more than {} x the straight line), {:.2f} intermediate viewpoints each on "
+        "average",
+        closure_edges, closure_pairs, r_c, options.closure_max_detour,
+        closure_edges > 0 ? double(via_total) / double(closure_edges) : 0.0);
   }
-  spdlog::info("{} edges ({} direct, {} closure, {} start links), {} pairs tested, {:.1f} s "
-               "({:.0f} edges/s)",
-               edges, edges - closure_edges, closure_edges, start_links, pairs_tested, seconds,
-               seconds > 0 ? edges / seconds : 0.0);
+  spdlog::info(
+      "{} edges ({} direct, {} closure, {} start links), {} pairs tested, {:.1f} s "
+      "({:.0f} edges/s)",
+      edges, edges - closure_edges, closure_edges, start_links, pairs_tested, seconds,
+      seconds > 0 ? edges / seconds : 0.0);
   g.stats = {
       {"viewpoints", double(n)},
       {"kept", double(kept)},

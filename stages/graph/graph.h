@@ -18,8 +18,8 @@ namespace viewtour {
 struct GraphOptions {
   // Metres; unset = auto: kAutoAdjacencyFactor × the median nearest-neighbour spacing.
   std::optional<double> adjacency_radius;
-  double clearance = 3.0;        // m, every edge's segment keeps this distance from the mesh
-  long long start_links = 4;     // nearest collision-free viewpoints linked to the start
+  double clearance = 3.0;     // m, every edge's segment keeps this distance from the mesh
+  long long start_links = 4;  // nearest collision-free viewpoints linked to the start
   // Metres; unset = auto: 2 × adjacency_radius. 0 = the paper's strict adjacency.
   std::optional<double> path_closure_radius;
   // A closure edge is added only if its cheapest path costs at most this many times the

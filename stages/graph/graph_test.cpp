@@ -1,6 +1,10 @@
 // Tests of the graph stage: segment clearance, energies, closure paths, reachability,
 // determinism, the Zeng figures and bad input.
+#include "stages/graph/graph.h"
+
+#include <gtest/gtest.h>
 #include <sys/wait.h>
+#include <tbb/global_control.h>
 
 #include <cmath>
 #include <cstdlib>
@@ -9,15 +13,11 @@
 #include <iterator>
 #include <random>
 
-#include <gtest/gtest.h>
-#include <tbb/global_control.h>
-
 #include "common/artifacts.h"
 #include "common/error.h"
 #include "common/hash.h"
 #include "stages/graph/clearance.h"
 #include "stages/graph/energy.h"
-#include "stages/graph/graph.h"
 
 namespace viewtour {
 namespace {
@@ -49,9 +49,7 @@ struct Mesh {
     AddQuad(p(1, 0, 0), p(1, 1, 0), p(1, 1, 1), p(1, 0, 1));  // x = hi
   }
   // The wall x = 0, |y| <= 10, 0 <= z <= 30.
-  void AddWall() {
-    AddQuad(Vec3(0, -10, 0), Vec3(0, 10, 0), Vec3(0, 10, 30), Vec3(0, -10, 30));
-  }
+  void AddWall() { AddQuad(Vec3(0, -10, 0), Vec3(0, 10, 0), Vec3(0, 10, 30), Vec3(0, -10, 30)); }
 };
 
 ViewpointsData MakeViewpoints(const std::vector<Vec3>& points) {
@@ -142,9 +140,9 @@ TEST(SegmentClearance, ExactDistanceMatchesDenseSampling) {
     EXPECT_LE(exact, sampled + 1e-12) << "trial " << trial;
     EXPECT_NEAR(exact, sampled, 0.2) << "trial " << trial;
   }
-  EXPECT_NEAR(SegmentSegmentDistance(Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(0.5, 1, 2),
-                                     Vec3(0.5, -1, 2)),
-              2.0, 1e-12);
+  EXPECT_NEAR(
+      SegmentSegmentDistance(Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(0.5, 1, 2), Vec3(0.5, -1, 2)), 2.0,
+      1e-12);
 }
 
 // --- the stage: edges -------------------------------------------------------------------------
@@ -153,8 +151,8 @@ TEST(RunGraph, WallBlocksEdgeAndCloseEdgeIsRejected) {
   Mesh m;
   m.AddWall();
   // 0 and 1 across the wall; 2 and 3 pass 1 m beside its edge; 4 and 5 pass 5 m beside it.
-  ViewpointsData v = MakeViewpoints({{-5, 0, 10}, {5, 0, 10}, {-5, 11, 10}, {5, 11, 10},
-                                     {-5, 15, 10}, {5, 15, 10}});
+  ViewpointsData v = MakeViewpoints(
+      {{-5, 0, 10}, {5, 0, 10}, {-5, 11, 10}, {5, 11, 10}, {-5, 15, 10}, {5, 15, 10}});
   GraphOptions o = StrictOptions(10.5, 2.0);
   o.start_links = 5;  // joins the start to the rest
   GraphData g = RunGraph(o, m.surface, v);
@@ -424,12 +422,12 @@ TEST(GraphOptions, AutoAndNumbersAndBadValues) {
   GraphOptions g2 = GraphOptionsFrom(o2);
   EXPECT_EQ(*g2.adjacency_radius, 25.0);
   EXPECT_EQ(*g2.path_closure_radius, 0.0);
-  for (auto args : std::vector<std::vector<std::string>>{
-           {"--adjacency_radius", "-5"},
-           {"--adjacency_radius", "0"},
-           {"--adjacency_radius", "wide"},
-           {"--path_closure_radius", "-1"},
-           {"--energy_model", "zeng", "--c_h_j_per_m", "30"}}) {
+  for (auto args :
+       std::vector<std::vector<std::string>>{{"--adjacency_radius", "-5"},
+                                             {"--adjacency_radius", "0"},
+                                             {"--adjacency_radius", "wide"},
+                                             {"--path_closure_radius", "-1"},
+                                             {"--energy_model", "zeng", "--c_h_j_per_m", "30"}}) {
     Options bad = Declared();
     EXPECT_THROW(
         {
@@ -480,8 +478,8 @@ class GraphExecutable : public ::testing::Test {
   void TearDown() override { fs::remove_all(dir_); }
 
   int Run(const std::string& args, const std::string& env = "") {
-    std::string cmd = env + " " + VIEWTOUR_GRAPH_EXE + " " + args + " > " +
-                      (dir_ / "log.txt").string() + " 2>&1";
+    std::string cmd =
+        env + " " + VIEWTOUR_GRAPH_EXE + " " + args + " > " + (dir_ / "log.txt").string() + " 2>&1";
     int status = std::system(cmd.c_str());
     return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   }
@@ -567,8 +565,7 @@ TEST_F(GraphExecutable, NegativeRadiusOrClearanceIsAUsageError) {
   std::string out = (dir_ / "graph.h5").string();
   for (const char* bad : {"--adjacency_radius -5", "--path_closure_radius -1", "--clearance -2"}) {
     EXPECT_EQ(Run(Inputs() + " --output " + out + " " + bad), 2) << bad;
-    EXPECT_NE(Log().find(std::string(bad).substr(0, std::string(bad).find(' '))),
-              std::string::npos)
+    EXPECT_NE(Log().find(std::string(bad).substr(0, std::string(bad).find(' '))), std::string::npos)
         << Log();
     EXPECT_FALSE(fs::exists(out)) << bad;
   }

@@ -305,7 +305,14 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
         Eigen::Vector3d c = w + s * dir;
         double g = ground.At(c.x(), c.y());
         c.z() = std::clamp(c.z(), g + opt.min_altitude, g + opt.max_altitude);
-        if (!clearance_ok(c)) continue;
+        // Not clear (terrain rising under a raised point, an eave): try a little higher.
+        bool clear = clearance_ok(c);
+        for (int lift = 0; lift < 4 && !clear; ++lift) {
+          c.z() += std::max(safety, 1.0) / 2;
+          if (c.z() > g + opt.max_altitude) break;
+          clear = clearance_ok(c);
+        }
+        if (!clear) continue;
         pos[l * layers + j] = c;
         valid[l * layers + j] = 1;
       }

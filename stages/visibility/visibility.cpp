@@ -366,13 +366,24 @@ VisibilityData AssembleVisibility(const VisibilityOptions& opt, const SurfaceDat
     throw InputError("merge: chunks cover viewpoints [0, " + std::to_string(next) + "), expected [0, " +
                      std::to_string(d.num_viewpoints) + ")");
   }
-  d.pose_ptr.reserve(size_t(d.num_viewpoints) * A + 1);
-  d.pose_ptr.push_back(0);
-  d.sample.reserve(nnz), d.hemi.reserve(nnz);
-  d.view_count.assign(d.num_samples, 0);
   uint64_t rays = 0, pairs = 0, visible = 0;
   double seconds = 0;
   d.min_distance = chunks[0].min_distance, d.max_distance = chunks[0].max_distance;
+  if (chunks.size() > 1) {
+    d.pose_ptr.reserve(size_t(d.num_viewpoints) * A + 1);
+    d.pose_ptr.push_back(0);
+    d.sample.reserve(nnz), d.hemi.reserve(nnz);
+    d.view_count.assign(d.num_samples, 0);
+  }
+  if (chunks.size() == 1) {  // a single run: move instead of copying (peak memory)
+    CoverageChunk& c = chunks[0];
+    d.pose_ptr = std::move(c.pose_ptr);
+    d.sample = std::move(c.sample);
+    d.hemi = std::move(c.hemi);
+    d.view_count = std::move(c.view_count);
+    rays = c.rays_cast, pairs = c.pairs_tested, visible = c.visible_pairs, seconds = c.seconds;
+    chunks.clear();
+  }
   for (auto& c : chunks) {
     uint64_t base = d.sample.size();
     for (size_t p = 1; p < c.pose_ptr.size(); ++p) d.pose_ptr.push_back(base + c.pose_ptr[p]);

@@ -279,7 +279,28 @@ struct Ga {
     SolveResult result;
     const int N = std::max(2, opt.population);
     std::vector<Individual> pop(N);
-    tbb::parallel_for(0, N, [&](int i) { pop[i] = Initial(static_cast<uint64_t>(i)); });
+    tbb::parallel_for(0, N, [&](int i) {
+      // Under a time limit, individuals not started in time are copies of the first (only then
+      // do results depend on timing).
+      if (i > 0 && opt.time_limit_s > 0 && Since(t0) >= 0.5 * opt.time_limit_s) return;
+      pop[i] = Initial(static_cast<uint64_t>(i));
+    });
+    if (opt.seed_greedy) {
+      Work& w = works.local();
+      Solution g = RunGreedy(in).solution;
+      Individual gi;
+      gi.tour = g.tour;
+      gi.mask.assign(g.tour.size(), 0);
+      for (auto [k, a] : g.photos)
+        for (size_t i = 0; i < g.tour.size(); ++i)
+          if (g.tour[i] == k) gi.mask[i] |= 1ull << a;
+      w.Load(gi);
+      Rng rng = MakeRng(opt.seed, 0, UINT64_MAX);
+      if (additions()) Improve(w, rng);
+      pop[N - 1] = w.Export();
+    }
+    for (int i = 1; i < N; ++i)
+      if (pop[i].tour.empty()) pop[i] = pop[0];
     auto better = [](const Individual& x, const Individual& y) { return x.penalized < y.penalized; };
     auto best_of = [&](const std::vector<Individual>& v) {
       size_t b = 0;
@@ -316,6 +337,10 @@ struct Ga {
       std::vector<Individual> children(N);
       tbb::parallel_for(0, N, [&](int c) {
         Rng rng = MakeRng(opt.seed, static_cast<uint64_t>(g), static_cast<uint64_t>(c));
+        if (c > 0 && opt.time_limit_s > 0 && Since(t0) >= opt.time_limit_s) {
+          children[c] = pop[pool[c]];  // out of time: no new offspring
+          return;
+        }
         int x = pool[rng() % N], y = pool[rng() % N];
         for (int tries = 0; tries < 8 && y == x; ++tries) y = pool[rng() % N];
         children[c] = Offspring(pop[x], pop[y], rng);
@@ -398,6 +423,7 @@ GaOptions GaPreset(const std::string& preset) {
   o.lns_steps = 4;
   o.stagnation = 40;
   o.restart_after = 15;
+  o.seed_greedy = true;
   return o;
 }
 

@@ -27,6 +27,7 @@ struct GaOptions {
   int stagnation = 0;          // stop after this many generations without improvement (0: never)
   int restart_after = 0;       // re-seed all but the best after this many stale generations (0: never)
   double time_limit_s = 0;     // wall-clock limit (0: none); stops after a full generation
+  bool seed_greedy = false;    // put the greedy baseline's solution into the initial population
   int neighbours = 10;         // neighbour-list length for tour moves
   uint64_t seed = 1;
 };

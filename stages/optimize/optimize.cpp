@@ -41,6 +41,7 @@ GaOptions GaFromOptions(const Options& o, const std::string& preset) {
   set_int("stagnation", ga.stagnation);
   set_int("restart_after", ga.restart_after);
   set_int("neighbours", ga.neighbours);
+  set_bool("seed_greedy", ga.seed_greedy);
   ga.time_limit_s = o.GetDouble("time_limit");
   ga.seed = static_cast<uint64_t>(o.GetInt("seed"));
   return ga;
@@ -113,6 +114,7 @@ void AddOptimizeOptions(Options& o) {
   o.AddInt("lns_steps", d.lns_steps, 0, 100000, "default-preset addition: LNS steps on the best per generation");
   o.AddInt("stagnation", d.stagnation, 0, 1e9, "stop after this many generations without improvement (0: never)");
   o.AddInt("restart_after", d.restart_after, 0, 1e9, "restart all but the best after this many stale generations");
+  o.AddBool("seed_greedy", d.seed_greedy, "default-preset addition: the greedy solution joins the initial population");
   o.AddInt("neighbours", d.neighbours, 1, 1000, "neighbour-list length for tour moves");
   o.AddString("write_mps", "", {}, "mip: also write the model to this MPS file", false);
   o.AddBool("branch_and_cut", true, "mip: lazy subtour cuts (true) or the single-commodity flow");
@@ -227,9 +229,13 @@ void RunOptimize(const Options& o) {
   header.inputs = nlohmann::json::array(
       {InputEntry("viewpoints", vp), InputEntry("visibility", vis), InputEntry("graph", graph)});
   WriteSolution(o.GetString("output"), header, d);
-  std::printf("%s: solver=%s preset=%s F=%.9g E_j=%.3f coverage=%.6f photos=%lld feasible=%s status=%s seconds=%.2f\n",
+  std::printf("%s: solver=%s preset=%s F=%.9g E_j=%.3f coverage=%.6f photos=%lld feasible=%s "
+              "status=%s seconds=%.3f generations=%.0f gen_per_s=%.3f bound=%.9g\n",
               o.GetString("output").c_str(), d.solver.c_str(), d.preset.c_str(), d.fitness, d.energy_j,
-              d.coverage, d.photos, d.feasible ? "yes" : "no", d.status.c_str(), d.seconds);
+              d.coverage, d.photos, d.feasible ? "yes" : "no", d.status.c_str(), d.seconds,
+              d.stats.count("generations") ? d.stats.at("generations") : 0.0,
+              d.stats.count("generations_per_second") ? d.stats.at("generations_per_second") : 0.0,
+              d.has_bound ? d.bound : 0.0);
   if (!d.feasible) throw Error("the " + d.solver + " solver returned an infeasible solution (written for inspection)");
 }
 

@@ -336,6 +336,10 @@ GraphData RunGraph(const GraphOptions& options, const SurfaceData& surface,
   double r_a =
       options.adjacency_radius ? *options.adjacency_radius : kAutoAdjacencyFactor * median_spacing;
   double r_c = options.path_closure_radius ? *options.path_closure_radius : 2 * r_a;
+  if (!options.adjacency_radius && n > 1 && r_a <= 0) {
+    spdlog::warn("adjacency_radius auto: the viewpoints have no spacing (all at one point); only "
+                 "start links are made. Give --adjacency_radius in metres.");
+  }
   g.adjacency_radius = r_a;
   g.path_closure_radius = r_c;
   spdlog::info(

@@ -316,6 +316,25 @@ TEST(RunGraph, ViewpointWalledOffFromTheStartIsDropped) {
   for (uint32_t d : g.via) EXPECT_NE(d, 3u);
 }
 
+TEST(RunGraph, OnlyTheStartGivesAnEmptyGraphThatRoundTrips) {
+  Mesh m;
+  m.AddWall();
+  GraphData g = RunGraph(GraphOptions(), m.surface, MakeViewpoints({{-5, 0, 10}}));
+  EXPECT_EQ(g.kept, (std::vector<uint8_t>{1}));
+  EXPECT_TRUE(g.dst.empty());
+  EXPECT_EQ(g.src_ptr, (std::vector<uint64_t>{0, 0}));
+  EXPECT_EQ(g.via_ptr, (std::vector<uint64_t>{0}));
+  fs::path path = fs::temp_directory_path() / ("viewtour_graph_empty_" +
+                                               std::to_string(::getpid()) + ".h5");
+  ArtifactHeader h;
+  h.producer = "graph_test";
+  WriteGraph(path.string(), h, g);
+  GraphData back = ReadGraph(path.string());
+  fs::remove(path);
+  EXPECT_EQ(back.kept, g.kept);
+  EXPECT_TRUE(back.dst.empty());
+}
+
 // --- determinism ------------------------------------------------------------------------------
 
 struct RandomScene {

@@ -82,8 +82,11 @@ void AddQuad(SurfaceData& s, std::array<double, 3> a, std::array<double, 3> b,
   s.faces.insert(s.faces.end(), {base, base + 1, base + 2, base, base + 2, base + 3});
 }
 
+// With `existing_surface` (a surface.h5 from the real surface stage), the ring is placed around
+// that mesh's centre above its highest point instead of around the synthetic block.
 Scene MakeScene(const fs::path& dir, const std::string& crs, std::array<double, 3> origin,
-                int ring = 120, const std::string& tag = "") {
+                int ring = 120, const std::string& tag = "",
+                const std::string& existing_surface = "") {
   Scene sc;
   sc.dir = dir;
   fs::create_directories(dir);
@@ -93,8 +96,21 @@ Scene MakeScene(const fs::path& dir, const std::string& crs, std::array<double, 
   sc.graph = (dir / ("graph" + tag + ".h5")).string();
   sc.solution = (dir / ("solution" + tag + ".h5")).string();
 
-  // Surface: ground + block (roof and four walls), samples on a 2 m grid of roof and walls.
   SurfaceData& s = sc.s;
+  std::array<double, 3> shift = {0, 0, 0};
+  ArtifactHeader h;
+  h.producer = "export_test";
+  if (!existing_surface.empty()) {
+    sc.surface = existing_surface;
+    s = ReadSurface(existing_surface);
+    double lo[3] = {1e300, 1e300, 1e300}, hi[3] = {-1e300, -1e300, -1e300};
+    for (size_t i = 0; i < s.vertices.size(); ++i) {
+      lo[i % 3] = std::min(lo[i % 3], s.vertices[i]);
+      hi[i % 3] = std::max(hi[i % 3], s.vertices[i]);
+    }
+    shift = {(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, hi[2]};
+  } else {
+  // Surface: ground + block (roof and four walls), samples on a 2 m grid of roof and walls.
   s.crs = crs;
   s.origin = origin;
   s.sample_spacing = 2.0;
@@ -118,9 +134,8 @@ Scene MakeScene(const fs::path& dir, const std::string& crs, std::array<double, 
       sample(-t, 10, z, 0, 1, 0, 8);
       sample(-10, -t, z, -1, 0, 0, 10);
     }
-  ArtifactHeader h;
-  h.producer = "export_test";
   WriteSurface(sc.surface, h, s);
+  }
 
   // Viewpoints: start + ring; directions: 3 pitches x 8 yaws.
   ViewpointsData& v = sc.v;
@@ -129,6 +144,7 @@ Scene MakeScene(const fs::path& dir, const std::string& crs, std::array<double, 
     double a = 2 * kPi * i / ring;
     v.positions.insert(v.positions.end(), {40 * std::cos(a), 40 * std::sin(a), 18 + (i % 5)});
   }
+  for (size_t i = 0; i < v.positions.size(); ++i) v.positions[i] += shift[i % 3];
   v.mandatory = {0};
   for (double p : {-10.0, -45.0, -80.0})
     for (int k = 0; k < 8; ++k) {
@@ -286,7 +302,8 @@ class ExportTest : public ::testing::Test {
   static void TearDownTestSuite() {
     delete scene_;
     delete result_;
-    fs::remove_all(root_);
+    // VIEWTOUR_EXPORT_TEST_KEEP=1 keeps the exported folder (and the screenshot) to look at.
+    if (!std::getenv("VIEWTOUR_EXPORT_TEST_KEEP")) fs::remove_all(root_);
   }
   static fs::path root_, out_;
   static Scene* scene_;
@@ -712,6 +729,46 @@ TEST_F(ExportTest, ScenePlyCounts) {
   EXPECT_EQ(body, elements["vertex"] + elements["face"] + elements["edge"]);
 }
 
+// The real Den Haag tile through the real surface stage, when it is built in this tree.
+TEST(ExportRealTile, DenHaagPlanLandsInDenHaag) {
+  // The surface stage built beside this test, or the one named by VIEWTOUR_SURFACE_EXE.
+  fs::path surface_exe = fs::path(VIEWTOUR_BIN_DIR) / "viewtour-surface";
+  if (const char* env = std::getenv("VIEWTOUR_SURFACE_EXE")) surface_exe = env;
+  const fs::path tile = fs::path(VIEWTOUR_SHARED_DATASETS) / "denhaag_tile01_lod2_terrain" /
+                        "DenHaag_01.city.json";
+  if (!fs::exists(surface_exe) || !fs::exists(tile)) {
+    GTEST_SKIP() << "viewtour-surface or the Den Haag tile is not available";
+  }
+  fs::path root = fs::temp_directory_path() / ("viewtour_export_real_" + std::to_string(getpid()));
+  fs::remove_all(root);
+  fs::create_directories(root);
+  const std::string surface = (root / "surface.h5").string();
+  ASSERT_EQ(std::system((surface_exe.string() + " --log_level error --threads 1 --mesh " +
+                         tile.string() + " --sample_spacing 20 --output " + surface).c_str()), 0);
+  Scene sc = MakeScene(root, "", {0, 0, 0}, 16, "", surface);
+  ASSERT_EQ(sc.s.crs, "EPSG:7415");
+  auto r = RunExport(ExportOptions{}, Inputs(sc, root / "out"));
+  json plan = json::parse(ReadText(root / "out" / "mission.plan"));
+  for (const json& it : plan["mission"]["items"]) {
+    if (it["command"] == 16) ExpectInDenHaag(it["params"][4], it["params"][5], "real tile");
+  }
+  // The start's position agrees with PROJ applied to its source (RD) coordinates directly.
+  PJ_CONTEXT* ctx = proj_context_create();
+  PJ* op = proj_create_crs_to_crs(ctx, "EPSG:28992", "EPSG:4326", nullptr);
+  PJ* norm = proj_normalize_for_visualization(ctx, op);
+  const auto& t = r.summary["georef"]["takeoff_local"];
+  PJ_COORD c = proj_trans(norm, PJ_FWD,
+                          proj_coord(t[0].get<double>() + sc.s.origin[0],
+                                     t[1].get<double>() + sc.s.origin[1], 0, 0));
+  EXPECT_NEAR(r.summary["georef"]["takeoff_lat_deg"].get<double>(), c.xy.y, 1e-7);
+  EXPECT_NEAR(r.summary["georef"]["takeoff_lon_deg"].get<double>(), c.xy.x, 1e-7);
+  proj_destroy(norm);
+  proj_destroy(op);
+  proj_context_destroy(ctx);
+  EXPECT_EQ(r.summary["counts"]["waypoints"], sc.expected_waypoints);
+  fs::remove_all(root);
+}
+
 // ---------------------------------------------------------------------------------------------
 // Geo-reference
 
@@ -958,4 +1015,25 @@ TEST_F(ExportTest, ReportRendersInHeadlessChromium) {
   EXPECT_NE(rendered.find("Coverage map"), std::string::npos);
   EXPECT_NE(rendered.find("Energy per leg"), std::string::npos);
   EXPECT_NE(rendered.find("Views per sample"), std::string::npos);
+}
+
+TEST(ExportDeterminism, SameInputsGiveByteIdenticalFolders) {
+  fs::path root = fs::temp_directory_path() / ("viewtour_export_det_" + std::to_string(getpid()));
+  fs::remove_all(root);
+  Scene sc = MakeScene(root, "EPSG:7415", kDenHaagOrigin, 12);
+  const char* old = std::getenv("SOURCE_DATE_EPOCH");
+  std::string saved = old ? old : "";
+  setenv("SOURCE_DATE_EPOCH", "1700000000", 1);
+  RunExport(ExportOptions{}, Inputs(sc, root / "a"));
+  RunExport(ExportOptions{}, Inputs(sc, root / "b"));
+  if (old) setenv("SOURCE_DATE_EPOCH", saved.c_str(), 1); else unsetenv("SOURCE_DATE_EPOCH");
+  size_t files = 0;
+  for (const auto& e : fs::directory_iterator(root / "a")) {
+    fs::path other = root / "b" / e.path().filename();
+    ASSERT_TRUE(fs::exists(other)) << other;
+    EXPECT_EQ(ReadText(e.path()), ReadText(other)) << e.path().filename();
+    ++files;
+  }
+  EXPECT_EQ(files, 10u);  // plan.csv, 2 QGC, kmz, 1 litchi, kml, geojson, ply, summary, report
+  fs::remove_all(root);
 }

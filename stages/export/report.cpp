@@ -28,6 +28,7 @@ std::string Esc(const std::string& s) {
 
 std::string Num(double v) {
   if (!std::isfinite(v)) return "–";
+  if (v == 0) v = 0;  // no "-0"
   double a = std::fabs(v);
   char buf[64];
   if (a != 0 && (a >= 1e6 || a < 1e-3)) std::snprintf(buf, sizeof buf, "%.4g", v);
@@ -285,12 +286,25 @@ void Flatten(const nlohmann::json& j, const std::string& prefix,
   for (auto it = j.begin(); it != j.end(); ++it) {
     std::string key = prefix.empty() ? it.key() : prefix + "." + it.key();
     const auto& v = it.value();
+    if (prefix.empty() && (it.key() == "inputs" || it.key() == "params" || it.key() == "schema" ||
+                           it.key() == "schema_version")) {
+      continue;  // in summary.json; too long for the table
+    }
+    if (v.is_number_float() && (key.find("lat_deg") != std::string::npos ||
+                                key.find("lon_deg") != std::string::npos)) {
+      rows->push_back({key, Fixed(v.get<double>(), 7)});
+      continue;
+    }
     if (v.is_object()) {
       Flatten(v, key, rows);
     } else if (v.is_number_float()) {
       rows->push_back({key, Num(v.get<double>())});
     } else if (v.is_string()) {
       rows->push_back({key, v.get<std::string>()});
+    } else if (v.is_array() && !v.empty() && v[0].is_string()) {
+      std::string list;
+      for (const auto& e : v) list += (list.empty() ? "" : ", ") + e.get<std::string>();
+      rows->push_back({key, list});
     } else if (v.is_array() && v.size() > 12) {
       rows->push_back({key, std::to_string(v.size()) + " entries"});
     } else {
@@ -321,7 +335,14 @@ void WriteReportHtml(const ExportContext& ctx, const std::string& path) {
   }
   out << "<h2>Summary</h2>\n<table>\n";
   std::vector<std::pair<std::string, std::string>> rows;
-  Flatten(ctx.summary, "", &rows);
+  nlohmann::json ordered = nlohmann::json::object();
+  for (const char* k : {"solution", "flight", "counts", "coverage", "georef"}) {
+    if (ctx.summary.contains(k)) Flatten(ctx.summary.at(k), k, &rows);
+  }
+  for (const char* k : {"formats", "files"}) {
+    if (ctx.summary.contains(k)) ordered[k] = ctx.summary.at(k);
+  }
+  Flatten(ordered, "", &rows);
   for (const auto& [k, v] : rows) out << "<tr><td>" << Esc(k) << "</td><td>" << Esc(v) << "</td></tr>\n";
   out << "</table>\n";
   out << "<h2>Convergence</h2>\n" << ConvergencePlot(ctx);

@@ -1,0 +1,28 @@
+// The triangle soup every reader produces and the cleaning step consumes.
+#pragma once
+
+#include <cstdint>
+#include <map>
+#include <string>
+#include <vector>
+
+namespace viewtour {
+
+// Which source axis points up. kUnknown: the format does not say (OBJ, PLY, STL, OFF).
+enum class UpAxis { kUnknown, kX, kY, kZ };
+
+struct MeshSoup {
+  std::vector<double> vertices;       // V by 3, metres, in the file's own frame after its
+                                      // node transforms and units
+  std::vector<uint32_t> faces;        // F by 3, counter-clockwise seen from outside when known
+  std::vector<uint8_t> face_ground;   // F, 1 = ground / terrain face
+  std::string crs;                    // as written in the file ("" when it names none)
+  UpAxis declared_up = UpAxis::kUnknown;  // the up axis the format declares
+  std::string format;                 // "cityjson", "obj", "collada", ...
+  std::map<std::string, double> stats;    // reader figures (objects, polygons, lod, ...)
+
+  size_t num_vertices() const { return vertices.size() / 3; }
+  size_t num_faces() const { return faces.size() / 3; }
+};
+
+}  // namespace viewtour

@@ -1,0 +1,231 @@
+#include "stages/surface/surface_stage.h"
+
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+
+#include "common/error.h"
+#include "common/log.h"
+#include "stages/surface/mesh_cleaning.h"
+#include "stages/surface/mesh_readers.h"
+#include "stages/surface/poisson_sampling.h"
+
+namespace viewtour {
+namespace {
+
+namespace fs = std::filesystem;
+constexpr double kPi = 3.14159265358979323846;
+// Re-centring: the origin is the bounding-box minimum floored to this many metres.
+constexpr double kOriginStepM = 100.0;
+
+const char* AxisName(UpAxis a) {
+  switch (a) {
+    case UpAxis::kX: return "x";
+    case UpAxis::kY: return "y";
+    case UpAxis::kZ: return "z";
+    default: return "unknown";
+  }
+}
+
+// Rotates a source frame with the given up axis to Z-up (right-handed, a proper rotation).
+void ToZUp(UpAxis up, std::vector<double>* v) {
+  for (size_t i = 0; i + 2 < v->size(); i += 3) {
+    double x = (*v)[i], y = (*v)[i + 1], z = (*v)[i + 2];
+    if (up == UpAxis::kY) {  // glTF / Blender convention: (x, y, z) -> (x, -z, y)
+      (*v)[i + 1] = -z;
+      (*v)[i + 2] = y;
+    } else if (up == UpAxis::kX) {  // cyclic: (x, y, z) -> (y, z, x)
+      (*v)[i] = y;
+      (*v)[i + 1] = z;
+      (*v)[i + 2] = x;
+    }
+  }
+}
+
+void CheckOutputWritable(const std::string& output) {
+  fs::path dir = fs::path(output).parent_path();
+  if (dir.empty()) dir = ".";
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) {
+    throw InputError(output + ": output folder " + dir.string() + " does not exist");
+  }
+  if (access(dir.c_str(), W_OK) != 0) {
+    throw InputError(output + ": output folder " + dir.string() + " is not writable");
+  }
+}
+
+}  // namespace
+
+StageInfo SurfaceStageInfo() {
+  return {"viewtour-surface", "0.1.0",
+          "mesh file -> cleaned mesh and Poisson-disk surface samples (surface.h5)"};
+}
+
+void DeclareSurfaceOptions(Options& o) {
+  o.AddInput("mesh", "input mesh: OBJ, PLY, STL, OFF, glTF/GLB, FBX, COLLADA or CityJSON");
+  o.AddOutput("output surface.h5");
+  o.AddDouble("sample_spacing", 1.0, 0.01, 1000,
+              "Poisson-disk spacing in metres: no two samples closer than this");
+  o.AddString("up_axis", "auto", {"auto", "z", "y"},
+              "source up axis; auto = what the format declares, else a geometric guess");
+  o.AddDouble("scale", 1.0, 1e-6, 1e6, "scale factor after the file's own units");
+  o.AddString("crs", "", {}, "CRS of the source coordinates (e.g. EPSG:28992); '' = the file's");
+  o.AddString("lod", "highest", {},
+              "CityJSON level of detail: highest, or a LoD number (highest not above it)");
+  o.AddString("ground", "include", {"include", "exclude"},
+              "exclude: no samples on ground/terrain faces (they stay in the mesh)");
+  o.AddDouble("merge_tolerance", 0.001, 0, 10, "vertices closer than this (m) are merged");
+  o.AddDouble("downward_cutoff_deg", 10, 0, 90,
+              "no samples where the normal is within this angle of straight down");
+  o.AddInt("seed", 1, 0, 4294967295.0, "random seed of the sampling");
+  AddCommonOptions(o);
+}
+
+SurfaceOptions SurfaceOptionsFrom(const Options& o) {
+  SurfaceOptions s;
+  s.sample_spacing_m = o.GetDouble("sample_spacing");
+  s.up_axis = o.GetString("up_axis");
+  s.scale = o.GetDouble("scale");
+  s.crs = o.GetString("crs");
+  s.lod = o.GetString("lod");
+  if (s.lod != "highest") {
+    char* end = nullptr;
+    double v = std::strtod(s.lod.c_str(), &end);
+    if (s.lod.empty() || *end != '\0' || !(v >= 0)) {
+      throw UsageError("--lod: '" + s.lod + "' is not 'highest' or a LoD number like 2.2");
+    }
+  }
+  s.exclude_ground = o.GetString("ground") == "exclude";
+  s.merge_tolerance_m = o.GetDouble("merge_tolerance");
+  s.downward_cutoff_deg = o.GetDouble("downward_cutoff_deg");
+  s.seed = static_cast<uint64_t>(o.GetInt("seed"));
+  return s;
+}
+
+SurfaceData RunSurface(const SurfaceOptions& opt, const std::string& mesh_path) {
+  auto t0 = std::chrono::steady_clock::now();
+  MeshSoup mesh = ReadMesh(mesh_path, opt.lod);
+  SurfaceData out;
+  out.stats = mesh.stats;
+  out.stats["faces_read"] = static_cast<double>(mesh.num_faces());
+  out.stats["vertices_read"] = static_cast<double>(mesh.num_vertices());
+
+  // Up axis: the option, else the format's declaration, else the guess.
+  UpAxis up = mesh.declared_up;
+  std::string how = "declared by the format";
+  if (opt.up_axis == "z") up = UpAxis::kZ, how = "up_axis option";
+  else if (opt.up_axis == "y") up = UpAxis::kY, how = "up_axis option";
+  else if (up == UpAxis::kUnknown) up = GuessUpAxis(mesh), how = "guessed from the geometry";
+  spdlog::info("{}: {} {} vertices, {} faces; up axis {} ({})", mesh_path, mesh.format,
+               mesh.num_vertices(), mesh.num_faces(), AxisName(up), how);
+  ToZUp(up, &mesh.vertices);
+  out.stats["source_up_axis"] = up == UpAxis::kX ? 0 : up == UpAxis::kY ? 1 : 2;
+  if (opt.scale != 1.0)
+    for (double& x : mesh.vertices) x *= opt.scale;
+
+  out.crs = NormalizeCrs(opt.crs.empty() ? mesh.crs : opt.crs);
+
+  // Re-centre on a round-number point near the bounding-box minimum.
+  double lo[3] = {1e300, 1e300, 1e300}, hi[3] = {-1e300, -1e300, -1e300};
+  for (size_t i = 0; i < mesh.num_vertices(); ++i)
+    for (int a = 0; a < 3; ++a) {
+      lo[a] = std::min(lo[a], mesh.vertices[3 * i + a]);
+      hi[a] = std::max(hi[a], mesh.vertices[3 * i + a]);
+    }
+  for (int a = 0; a < 3; ++a) out.origin[a] = std::floor(lo[a] / kOriginStepM) * kOriginStepM;
+  for (size_t i = 0; i < mesh.num_vertices(); ++i)
+    for (int a = 0; a < 3; ++a) mesh.vertices[3 * i + a] -= out.origin[a];
+  for (int a = 0; a < 3; ++a) out.stats[std::string("extent_") + "xyz"[a] + "_m"] = hi[a] - lo[a];
+
+  CleanMesh(&mesh, opt.merge_tolerance_m, &out.stats);
+  if (mesh.num_faces() == 0) {
+    throw InputError(mesh_path + ": no faces are left after removing degenerate ones, expected "
+                     "a surface with area");
+  }
+
+  // Which faces may carry samples.
+  const size_t nf = mesh.num_faces();
+  std::vector<float> face_normal(3 * nf);
+  std::vector<uint8_t> eligible(nf, 1);
+  const double down_limit = -std::cos(opt.downward_cutoff_deg * kPi / 180);
+  size_t downward = 0, ground_faces = 0, ground_skipped = 0;
+  double area = 0;
+  for (size_t f = 0; f < nf; ++f) {
+    const double* a = &mesh.vertices[3 * mesh.faces[3 * f]];
+    const double* b = &mesh.vertices[3 * mesh.faces[3 * f + 1]];
+    const double* c = &mesh.vertices[3 * mesh.faces[3 * f + 2]];
+    double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
+    double v[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+    double n[3] = {u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2],
+                   u[0] * v[1] - u[1] * v[0]};
+    double len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+    area += len / 2;
+    for (int k = 0; k < 3; ++k) face_normal[3 * f + k] = static_cast<float>(n[k] / len);
+    if (mesh.face_ground[f]) ++ground_faces;
+    if (n[2] / len < down_limit) {
+      eligible[f] = 0;
+      ++downward;
+    } else if (opt.exclude_ground && mesh.face_ground[f]) {
+      eligible[f] = 0;
+      ++ground_skipped;
+    }
+  }
+  out.stats["surface_area_m2"] = area;
+  out.stats["ground_faces"] = static_cast<double>(ground_faces);
+  out.stats["faces_downward_unsampled"] = static_cast<double>(downward);
+  out.stats["faces_ground_unsampled"] = static_cast<double>(ground_skipped);
+
+  auto t1 = std::chrono::steady_clock::now();
+  PoissonOptions po;
+  po.spacing_m = opt.sample_spacing_m;
+  po.seed = opt.seed;
+  PoissonResult samples = PoissonDiskSample(mesh.vertices, mesh.faces, eligible, po);
+  auto t2 = std::chrono::steady_clock::now();
+  double sample_s = std::chrono::duration<double>(t2 - t1).count();
+  const size_t m = samples.face.size();
+  out.stats["sampled_area_m2"] = samples.area_m2;
+  out.stats["candidates"] = static_cast<double>(samples.candidates);
+  out.stats["fill_candidates"] = static_cast<double>(samples.fill_candidates);
+  out.stats["samples"] = static_cast<double>(m);
+  out.stats["samples_per_m2"] = samples.area_m2 > 0 ? m / samples.area_m2 : 0;
+  out.stats["sampling_seconds"] = RecordedSeconds(sample_s);
+  out.stats["load_clean_seconds"] =
+      RecordedSeconds(std::chrono::duration<double>(t1 - t0).count());
+  spdlog::info("{} faces ({} open edges, {} non-manifold edges), area {:.0f} m2; {} samples at "
+               "{} m from {} candidates in {:.2f} s",
+               nf, out.stats["open_edges"], out.stats["non_manifold_edges"], area, m,
+               opt.sample_spacing_m, samples.candidates + samples.fill_candidates, sample_s);
+  if (m == 0) {
+    spdlog::warn("{}: no samples (every face is downward-facing or excluded ground)", mesh_path);
+  }
+
+  out.vertices = std::move(mesh.vertices);
+  out.faces = std::move(mesh.faces);
+  out.face_ground = std::move(mesh.face_ground);
+  out.points = std::move(samples.points);
+  out.sample_face = std::move(samples.face);
+  out.normals.resize(3 * m);
+  for (size_t s = 0; s < m; ++s)
+    for (int k = 0; k < 3; ++k) out.normals[3 * s + k] = face_normal[3 * out.sample_face[s] + k];
+  out.sample_spacing = opt.sample_spacing_m;
+  return out;
+}
+
+void RunSurfaceStage(const Options& options) {
+  SurfaceOptions opt = SurfaceOptionsFrom(options);
+  const std::string mesh_path = options.GetString("mesh");
+  const std::string output = options.GetString("output");
+  CheckOutputWritable(output);
+  SurfaceData data = RunSurface(opt, mesh_path);
+  ArtifactHeader header;
+  header.producer = Producer(SurfaceStageInfo());
+  header.params = options.OutputParams();
+  header.inputs = nlohmann::json::array({InputEntry("mesh", mesh_path)});
+  WriteSurface(output, header, data);
+  spdlog::info("wrote {} ({} vertices, {} faces, {} samples)", output, data.num_vertices(),
+               data.num_faces(), data.num_samples());
+}
+
+}  // namespace viewtour

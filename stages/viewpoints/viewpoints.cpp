@@ -4,10 +4,12 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <map>
 #include <numeric>
 #include <unordered_map>
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <spdlog/spdlog.h>
 #include <tbb/parallel_for.h>
 
@@ -21,6 +23,7 @@ namespace {
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kDeg = kPi / 180.0;
 constexpr double kEpsilonM = 0.01;  // ray start offset off the surface, as in SPEC §2.3
+constexpr int kMinViews = 3;        // visibility's default min_views, for the coverage repair
 
 uint64_t SplitMix64(uint64_t x) {
   x += 0x9E3779B97F4A7C15ull;
@@ -96,6 +99,90 @@ std::vector<size_t> Thin(const std::vector<Candidate>& cands, const std::vector<
   return kept;
 }
 
+// Counts the poses that see a sample, with visibility's default rules (SPEC §2.3: distance
+// window, incidence, frame with margin, one occlusion ray), stopping at `cap`.
+class PoseCounter {
+ public:
+  PoseCounter(const ViewpointsData& vp, const RayScene& scene, double min_d, double max_d,
+              double max_incidence_deg, double margin)
+      : scene_(scene), min_d_(min_d), max_d_(max_d), cos_inc_(std::cos(max_incidence_deg * kDeg)) {
+    tan_h_ = (1 - margin) * std::tan(vp.camera.hfov_deg() * kDeg / 2);
+    tan_v_ = (1 - margin) * std::tan(vp.camera.vfov_deg() * kDeg / 2);
+    for (size_t a = 0; a < vp.num_directions(); ++a) {
+      Eigen::Vector3d d(vp.directions[3 * a], vp.directions[3 * a + 1], vp.directions[3 * a + 2]);
+      d.normalize();
+      Eigen::Vector3d r = d.cross(Eigen::Vector3d::UnitZ());
+      if (r.norm() < 1e-6) {
+        double y = vp.yaw_deg[a] * kDeg;
+        r = Eigen::Vector3d(std::sin(y), -std::cos(y), 0);
+      }
+      r.normalize();
+      d_.push_back(d), r_.push_back(r), u_.push_back(r.cross(d));
+    }
+  }
+  void Reset(const ViewpointsData& vp) {
+    cells_.clear();
+    positions_.clear();
+    for (size_t k = 0; k < vp.num_viewpoints(); ++k) {
+      Eigen::Vector3d p(vp.positions[3 * k], vp.positions[3 * k + 1], vp.positions[3 * k + 2]);
+      positions_.push_back(p);
+      cells_[Key(p)].push_back(uint32_t(k));
+    }
+  }
+  // Poses in frame of v for a sample at (w, n), ignoring occlusion; 0 outside window/incidence.
+  int FramePoses(const Eigen::Vector3d& w, const Eigen::Vector3d& n, const Eigen::Vector3d& v) const {
+    Eigen::Vector3d t = v - w;
+    double dist = t.norm();
+    if (dist < min_d_ || dist > max_d_ || dist <= 0) return 0;
+    if (n.dot(t) / dist < cos_inc_) return 0;
+    Eigen::Vector3d q = -t;
+    int count = 0;
+    for (size_t a = 0; a < d_.size(); ++a) {
+      double dq = d_[a].dot(q);
+      if (dq > 0 && std::abs(r_[a].dot(q)) <= tan_h_ * dq && std::abs(u_[a].dot(q)) <= tan_v_ * dq) ++count;
+    }
+    return count;
+  }
+  bool Sees(const Eigen::Vector3d& w, const Eigen::Vector3d& n, const Eigen::Vector3d& v) const {
+    if (FramePoses(w, n, v) == 0) return false;
+    Eigen::Vector3d o = w + kEpsilonM * n;
+    return !scene_.Occluded(o, v - o, 0.0, 1.0);
+  }
+  int Count(const SurfaceData& s, uint32_t l, int cap) const {
+    Eigen::Vector3d w(s.points[3 * l], s.points[3 * l + 1], s.points[3 * l + 2]);
+    Eigen::Vector3d n(s.normals[3 * l], s.normals[3 * l + 1], s.normals[3 * l + 2]);
+    if (n.norm() < 0.5) return 0;
+    n.normalize();
+    auto key = Key(w);
+    int count = 0;
+    for (int dx = -1; dx <= 1; ++dx)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dz = -1; dz <= 1; ++dz) {
+          auto it = cells_.find(std::array<int64_t, 3>{key[0] + dx, key[1] + dy, key[2] + dz});
+          if (it == cells_.end()) continue;
+          for (uint32_t k : it->second) {
+            int poses = FramePoses(w, n, positions_[k]);
+            if (poses == 0) continue;
+            Eigen::Vector3d o = w + kEpsilonM * n;
+            if (scene_.Occluded(o, positions_[k] - o, 0.0, 1.0)) continue;
+            count += poses;
+            if (count >= cap) return count;
+          }
+        }
+    return count;
+  }
+
+ private:
+  std::array<int64_t, 3> Key(const Eigen::Vector3d& p) const {
+    return {int64_t(std::floor(p.x() / max_d_)), int64_t(std::floor(p.y() / max_d_)),
+            int64_t(std::floor(p.z() / max_d_))};
+  }
+  const RayScene& scene_;
+  double min_d_, max_d_, cos_inc_, tan_h_ = 0, tan_v_ = 0;
+  std::vector<Eigen::Vector3d> d_, r_, u_, positions_;
+  std::map<std::array<int64_t, 3>, std::vector<uint32_t>> cells_;
+};
+
 }  // namespace
 
 double ViewpointsOptions::StandoffM() const {
@@ -145,7 +232,7 @@ void DeclareViewpointsOptions(Options& o) {
               "target ground sample distance, cm/px; sets the standoff distance d_view");
   o.AddDouble("viewpoint_spacing", 12.0, 0, 10000,
               "minimum distance between generated candidate viewpoints, m");
-  o.AddInt("orbit_layers", 1, 0, 4,
+  o.AddInt("orbit_layers", 2, 0, 4,
            "extra raised candidate layers in front of facades (elevation steps of "
            "orbit_layer_step_deg)");
   o.AddDouble("orbit_layer_step_deg", 30, 5, 85, "elevation step between orbit layers, degrees");
@@ -159,6 +246,8 @@ void DeclareViewpointsOptions(Options& o) {
   o.AddJson("mandatory", nlohmann::json::array(), "user viewpoints [[x,y,z],...] in the local frame");
   o.AddDoubleList("pitch_deg", {-10, -45, -80}, -90, 90, "camera pitches, degrees (negative is down)");
   o.AddInt("yaw_count", 8, 1, 64, "evenly spaced yaws per pitch (yaw 0 = +X, counter-clockwise)");
+  o.AddInt("coverage_repair", 2, 0, 4,
+           "rounds adding viewpoints for samples seen by fewer than 3 poses (0 = off)");
 }
 
 ViewpointsOptions ViewpointsOptionsFrom(const Options& o) {
@@ -181,6 +270,7 @@ ViewpointsOptions ViewpointsOptionsFrom(const Options& o) {
   v.mandatory = o.Get("mandatory");
   v.pitch_deg = o.GetDoubleList("pitch_deg");
   v.yaw_count = o.GetInt("yaw_count");
+  v.coverage_repair = int(o.GetInt("coverage_repair"));
   v.Check();
   return v;
 }
@@ -272,6 +362,33 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
     return safety <= 0 || scene.Distance(p, safety) >= safety;
   };
 
+  // A candidate along `dir` from sample (w, n): at d_view, pulled in when something (the other
+  // side of a street) is in the way, clamped into the altitude band, lifted a little when not
+  // clear. False when no clear position exists.
+  auto place = [&](const Eigen::Vector3d& w, const Eigen::Vector3d& n, const Eigen::Vector3d& dir,
+                   Eigen::Vector3d* out_c) {
+    double s = d_view;
+    RayScene::Hit hit;
+    Eigen::Vector3d o = w + kEpsilonM * n;
+    if (scene.Intersect(o, dir, 0, d_view + 2 * safety, &hit)) {
+      s = std::min(d_view, std::max(hit.t / 2, hit.t - 2 * safety));
+    }
+    if (s < std::max(safety, 1e-3)) return false;
+    Eigen::Vector3d c = w + s * dir;
+    double g = ground.At(c.x(), c.y());
+    c.z() = std::clamp(c.z(), g + opt.min_altitude, g + opt.max_altitude);
+    // Not clear (terrain rising under a raised point, an eave): try a little higher.
+    bool clear = clearance_ok(c);
+    for (int lift = 0; lift < 4 && !clear; ++lift) {
+      c.z() += std::max(safety, 1.0) / 2;
+      if (c.z() > g + opt.max_altitude) break;
+      clear = clearance_ok(c);
+    }
+    if (!clear) return false;
+    *out_c = c;
+    return true;
+  };
+
   // 1. One candidate slot per (sample, layer); layer 0 along the normal, layers j >= 1 raised
   //    by j · step in elevation (façade samples only).
   const int layers = 1 + opt.orbit_layers;
@@ -294,25 +411,8 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
           double phi = std::min(85.0, j * opt.orbit_layer_step_deg) * kDeg;
           dir = std::cos(phi) * nh + std::sin(phi) * Eigen::Vector3d::UnitZ();
         }
-        // Pull the standoff in when something (the opposite side of a street) is in the way.
-        double s = d_view;
-        RayScene::Hit hit;
-        Eigen::Vector3d o = w + kEpsilonM * n;
-        if (scene.Intersect(o, dir, 0, d_view + 2 * safety, &hit)) {
-          s = std::min(d_view, std::max(hit.t / 2, hit.t - 2 * safety));
-        }
-        if (s < std::max(safety, 1e-3)) continue;
-        Eigen::Vector3d c = w + s * dir;
-        double g = ground.At(c.x(), c.y());
-        c.z() = std::clamp(c.z(), g + opt.min_altitude, g + opt.max_altitude);
-        // Not clear (terrain rising under a raised point, an eave): try a little higher.
-        bool clear = clearance_ok(c);
-        for (int lift = 0; lift < 4 && !clear; ++lift) {
-          c.z() += std::max(safety, 1.0) / 2;
-          if (c.z() > g + opt.max_altitude) break;
-          clear = clearance_ok(c);
-        }
-        if (!clear) continue;
+        Eigen::Vector3d c;
+        if (!place(w, n, dir, &c)) continue;
         pos[l * layers + j] = c;
         valid[l * layers + j] = 1;
       }
@@ -395,6 +495,95 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
   std::sort(kept.begin(), kept.end());  // by slot: deterministic, sample order
   for (size_t idx : kept) push(cands[idx].position);
 
+  // 4. Coverage repair: count each sample's poses against V with visibility's default rules;
+  //    for samples below min_views, add extra candidates around their normal that see them.
+  size_t repaired = 0, under_before = 0, under_after = 0;
+  if (opt.coverage_repair > 0 && m > 0) {
+    PoseCounter counter(out, scene, safety, 2 * d_view, 70.0, 0.05);
+    std::vector<uint32_t> targets;
+    for (size_t l = 0; l < m; ++l)
+      if (!(tagged && surface.face_ground[surface.sample_face[l]])) targets.push_back(uint32_t(l));
+    PointHash all(std::max(opt.viewpoint_spacing, 1.0));
+    for (size_t k = 0; k < out.num_viewpoints(); ++k)
+      all.Insert(Eigen::Vector3d(out.positions[3 * k], out.positions[3 * k + 1], out.positions[3 * k + 2]));
+    for (int round = 0; round < opt.coverage_repair; ++round) {
+      counter.Reset(out);
+      std::vector<uint8_t> under(targets.size(), 0);
+      tbb::parallel_for(tbb::blocked_range<size_t>(0, targets.size(), 64), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t i = r.begin(); i != r.end(); ++i) under[i] = counter.Count(surface, targets[i], kMinViews) < kMinViews;
+      });
+      std::vector<uint32_t> next;
+      for (size_t i = 0; i < targets.size(); ++i)
+        if (under[i]) next.push_back(targets[i]);
+      targets.swap(next);
+      if (round == 0) under_before = targets.size();
+      if (targets.empty()) break;
+      // Repair candidates per under-observed sample, computed in parallel into fixed slots.
+      const int kSlots = 12;
+      std::vector<Eigen::Vector3d> rpos(targets.size() * kSlots);
+      std::vector<uint8_t> rvalid(targets.size() * kSlots, 0);
+      tbb::parallel_for(tbb::blocked_range<size_t>(0, targets.size(), 16), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t i = r.begin(); i != r.end(); ++i) {
+          uint32_t l = targets[i];
+          Eigen::Vector3d w(surface.points[3 * l], surface.points[3 * l + 1], surface.points[3 * l + 2]);
+          Eigen::Vector3d n(surface.normals[3 * l], surface.normals[3 * l + 1], surface.normals[3 * l + 2]);
+          if (n.norm() < 0.5) continue;
+          n.normalize();
+          Eigen::Vector3d nh(n.x(), n.y(), 0);
+          if (nh.norm() < 1e-6) nh = Eigen::Vector3d::UnitX();
+          nh.normalize();
+          const double elev[4] = {0, 30, 50, 65}, az[3] = {0, -40, 40};
+          for (int e = 0; e < 4; ++e)
+            for (int a = 0; a < 3; ++a) {
+              Eigen::Vector3d dir;
+              if (std::abs(n.z()) < 0.5) {  // façade: rotate the horizontal normal, then raise
+                double ca = std::cos(az[a] * kDeg), sa = std::sin(az[a] * kDeg);
+                Eigen::Vector3d h(ca * nh.x() - sa * nh.y(), sa * nh.x() + ca * nh.y(), 0);
+                dir = std::cos(elev[e] * kDeg) * h + std::sin(elev[e] * kDeg) * Eigen::Vector3d::UnitZ();
+              } else {  // roof: tilt the normal by 0/20/40/55 deg towards three azimuths
+                double tilt = elev[e] * 0.85 * kDeg, ang = (a * 120 + e * 30) * kDeg;
+                Eigen::Vector3d side = n.cross(std::abs(n.x()) > 0.9 ? Eigen::Vector3d::UnitY() : Eigen::Vector3d::UnitX()).normalized();
+                Eigen::Vector3d side2 = n.cross(side);
+                dir = std::cos(tilt) * n + std::sin(tilt) * (std::cos(ang) * side + std::sin(ang) * side2);
+              }
+              if (n.dot(dir) < std::cos(68 * kDeg)) continue;
+              Eigen::Vector3d c;
+              if (!place(w, n, dir, &c)) continue;
+              if (!counter.Sees(w, n, c)) continue;
+              rpos[i * kSlots + e * 3 + a] = c;
+              rvalid[i * kSlots + e * 3 + a] = 1;
+            }
+        }
+      });
+      // Sequential dart throwing in a fixed order, spacing halved each round.
+      double rspacing = opt.viewpoint_spacing / double(2 << round);
+      std::vector<size_t> rorder;
+      for (size_t i = 0; i < rvalid.size(); ++i)
+        if (rvalid[i]) rorder.push_back(i);
+      std::sort(rorder.begin(), rorder.end(), [](size_t a, size_t b) {
+        uint64_t ha = SplitMix64(a ^ 0x5555), hb = SplitMix64(b ^ 0x5555);
+        return ha != hb ? ha < hb : a < b;
+      });
+      for (size_t idx : rorder) {
+        if (out.num_viewpoints() >= size_t(opt.max_viewpoints)) break;
+        const Eigen::Vector3d& c = rpos[idx];
+        if (all.AnyWithin(c, rspacing)) continue;
+        if (scene.Inside(c)) continue;
+        all.Insert(c);
+        push(c);
+        ++repaired;
+      }
+    }
+    if (opt.coverage_repair > 0) {
+      counter.Reset(out);
+      std::vector<uint8_t> under(targets.size(), 0);
+      tbb::parallel_for(tbb::blocked_range<size_t>(0, targets.size(), 64), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t i = r.begin(); i != r.end(); ++i) under[i] = counter.Count(surface, targets[i], kMinViews) < kMinViews;
+      });
+      for (auto u : under) under_after += u;
+    }
+  }
+
   out.stats["d_view_m"] = d_view;
   out.stats["safety_distance"] = safety;
   out.stats["min_altitude"] = opt.min_altitude;
@@ -403,6 +592,9 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
   out.stats["num_viewpoints"] = double(out.num_viewpoints());
   out.stats["viewpoint_spacing_used"] = spacing;
   out.stats["spacing_widenings"] = widenings;
+  out.stats["repair_viewpoints"] = double(repaired);
+  out.stats["under_observed_before_repair"] = double(under_before);
+  out.stats["under_observed_after_repair"] = double(under_after);
   out.stats["ground_from_faces"] = ground.from_ground_faces() ? 1 : 0;
   out.stats["start_x"] = start.x(), out.stats["start_y"] = start.y(), out.stats["start_z"] = start.z();
   return out;

@@ -18,7 +18,7 @@ struct ViewpointsOptions {
   CameraModel camera;
   double target_gsd_cm = 1.0;        // ground sample distance at the standoff, cm/px
   double viewpoint_spacing = 12.0;   // m, no two generated candidates closer than this
-  int orbit_layers = 1;              // extra raised layers in front of façades
+  int orbit_layers = 2;              // extra raised layers in front of façades
   double orbit_layer_step_deg = 30;  // elevation step between layers, degrees
   double safety_distance = 5.0;      // m, minimum clearance to the mesh
   double min_altitude = 5.0;         // m above the local ground level
@@ -29,6 +29,7 @@ struct ViewpointsOptions {
   nlohmann::json mandatory = nlohmann::json::array();  // [[x, y, z], ...]
   std::vector<double> pitch_deg{-10, -45, -80};
   long long yaw_count = 8;
+  int coverage_repair = 2;           // rounds of adding viewpoints for under-observed samples
 
   // Standoff distance from the GSD target: GSD = d · sw / (f · N_w).
   double StandoffM() const;

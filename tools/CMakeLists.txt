@@ -7,3 +7,17 @@ target_link_libraries(viewtour_runner_lib PUBLIC viewtour_common yaml-cpp ${HDF5
                       Threads::Threads)
 add_executable(viewtour runner/main.cpp)
 target_link_libraries(viewtour PRIVATE viewtour_runner_lib)
+
+add_executable(runner_test runner/runner_test.cpp)
+target_link_libraries(runner_test PRIVATE GTest::gtest_main)
+add_dependencies(runner_test viewtour)
+target_compile_definitions(runner_test PRIVATE
+  VIEWTOUR_EXE="$<TARGET_FILE:viewtour>"
+  VIEWTOUR_BIN_DIR="$<TARGET_FILE_DIR:viewtour>"
+  VIEWTOUR_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
+  FAKE_STAGE_SCRIPT="${CMAKE_CURRENT_SOURCE_DIR}/runner/testdata/fake_stage.sh")
+gtest_discover_tests(runner_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
+
+# The runner against a real one-node Slurm (skipped, exit 77, when slurm/munge are absent).
+add_test(NAME runner_slurm COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/slurm-test $<TARGET_FILE:viewtour>)
+set_tests_properties(runner_slurm PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600 RUN_SERIAL TRUE)

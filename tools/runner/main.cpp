@@ -274,7 +274,8 @@ int RunLocal(Engine& engine, const Args& a, const std::vector<std::string>& data
 
 std::string SqueueState(const std::string& job_id) {
   try {
-    ProcessResult q = RunCapture({"squeue", "-h", "-o", "%T", "-j", job_id}, "/dev/null");
+    ProcessResult q = RunCapture(
+        {"squeue", "-h", "-o", "%T", "-t", "PD,R,CG,CF,S", "-j", job_id}, "/dev/null");
     std::string s = q.output.substr(0, q.output.find('\n'));
     return s;
   } catch (const std::exception&) {
@@ -295,10 +296,10 @@ int Status(Engine& engine, const std::vector<std::string>& datasets) {
       if (s.entry_ok) {
         word = "up to date";
         detail = "key " + s.key.substr(0, 12) + (s.linked_key == s.key ? "" : ", not linked yet");
-      } else if (job.is_object()) {
-        std::string state = SqueueState(job.value("job_id", ""));
+      } else if (std::string state; job.is_object() &&
+                 !(state = SqueueState(job.value("job_id", ""))).empty()) {
         word = "submitted";
-        detail = "Slurm job " + job.value("job_id", "") + (state.empty() ? "" : " " + state);
+        detail = "Slurm job " + job.value("job_id", "") + " " + state;
       } else if (s.key_known && s.failure.is_object()) {
         word = "failed";
         detail = "exit " + std::to_string(s.failure.value("exit_code", -1)) + ": " +

@@ -49,6 +49,7 @@ const StageDescription& Catalog::Get(const std::string& stage) {
       role.role = name;
       role.producer = name == "mesh" ? "" : StageForRole(name);
       role.required = o.value("required", true);
+      if (name != "mesh" && role.producer.empty() && !role.required) continue;  // --evaluate
       if (name != "mesh" && role.producer.empty()) {
         throw Error(desc->exe + " --describe: input role '" + name +
                     "' names no pipeline stage, expected mesh, surface, viewpoints, visibility, "

@@ -84,7 +84,10 @@ SlurmPlan WriteSlurmScripts(Engine& engine, const std::vector<std::string>& data
         }
       }
       if (s.entry_ok && !forced(stage) && !upstream_submitted) {
-        plan.skipped_lines.push_back(d.name + " " + stage + " skipped (up to date)");
+        char line[256];
+        std::snprintf(line, sizeof line, "%-12s %-11s %-8s %s", d.name.c_str(), stage.c_str(),
+                      "skipped", s.linked_key == s.key ? "(up to date)" : "(cached result reused)");
+        plan.skipped_lines.push_back(line);
         continue;
       }
       std::string reason = forced(stage) ? "--force"
@@ -169,8 +172,8 @@ int SubmitAndMaybeWait(Engine& engine, const SlurmPlan& plan, bool wait) {
   std::istringstream lines(r.output);
   std::string dataset, stage, kind, id;
   while (lines >> dataset >> stage >> kind >> id) {
-    std::printf("%s %s submitted (%s job %s)\n", dataset.c_str(), stage.c_str(), kind.c_str(),
-                id.c_str());
+    std::printf("%-12s %-11s %-8s (Slurm %s job %s)\n", dataset.c_str(), stage.c_str(),
+                "submitted", kind.c_str(), id.c_str());
     job_of[dataset + "/" + stage] = id;
     ids.push_back(id);
     fs::create_directories(engine.RunsDir(dataset));

@@ -1,0 +1,430 @@
+// Tests of the runner `viewtour` as a process, against fake stages (testdata/fake_stage.sh:
+// same --describe contract, outputs that depend only on options and input bytes) for the cache
+// logic, and against the real stages on the demo scene when they are built.
+#include <signal.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+#include <utime.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <sstream>
+#include <string>
+#include <thread>
+
+#include <gtest/gtest.h>
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct Result {
+  int rc = -1;
+  std::string out;
+  std::map<std::string, std::string> word;  // "dataset/stage" -> ran | skipped | FAILED | ...
+};
+
+Result Sh(const std::string& cmd) {
+  Result r;
+  FILE* f = popen((cmd + " 2>&1").c_str(), "r");
+  char buf[4096];
+  size_t n;
+  while ((n = fread(buf, 1, sizeof buf, f)) > 0) r.out.append(buf, n);
+  int status = pclose(f);
+  r.rc = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  std::istringstream lines(r.out);
+  std::string line;
+  while (std::getline(lines, line)) {
+    std::istringstream ls(line);
+    std::string d, s, w;
+    if (ls >> d >> s >> w) r.word[d + "/" + s] = w;
+  }
+  return r;
+}
+
+std::string Read(const fs::path& p) {
+  std::ifstream in(p);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+void Write(const fs::path& p, const std::string& text) {
+  fs::create_directories(p.parent_path());
+  std::ofstream(p) << text;
+}
+
+const char* kStages[] = {"surface", "viewpoints", "visibility", "graph", "optimize", "export"};
+
+class RunnerTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("viewtour-runner-test-" + std::to_string(getpid()) + "-" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_ / "bin");
+    for (const char* s : kStages) {
+      fs::create_symlink(FAKE_STAGE_SCRIPT, dir_ / "bin" / (std::string("viewtour-") + s));
+    }
+    Write(dir_ / "meshes" / "a.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
+    Write(dir_ / "meshes" / "b.obj", "v 0 0 0\nv 2 0 0\nv 0 2 0\nf 1 2 3\n");
+    Write(dir_ / "meshes" / "bad.obj", "BAD vertex\n");
+    WritePipeline("  - {name: a, mesh: meshes/a.obj}\n");
+  }
+  void TearDown() override {
+    if (!HasFailure()) fs::remove_all(dir_);
+  }
+  void WritePipeline(const std::string& datasets, const std::string& extra = "") {
+    Write(dir_ / "pipeline.yaml", "workdir: work\nstages_dir: bin\ncamera:\n  focal_mm: 10\n"
+                                  "datasets:\n" + datasets + "optimize:\n  time_limit: 5\n" + extra);
+  }
+  Result Viewtour(const std::string& args, const std::string& env = "") {
+    return Sh("cd " + dir_.string() + " && " + env + " " + VIEWTOUR_EXE + " " + args);
+  }
+  std::vector<fs::path> Entries(const std::string& stage) {
+    std::vector<fs::path> out;
+    fs::path d = dir_ / "work" / "cache" / stage;
+    if (!fs::exists(d)) return out;
+    for (const auto& e : fs::directory_iterator(d)) {
+      if (e.is_directory() && e.path().filename().string()[0] != '.') out.push_back(e.path());
+    }
+    return out;
+  }
+  fs::path dir_;
+};
+
+void ExpectWords(const Result& r, const std::string& dataset,
+                 const std::vector<std::string>& words) {
+  for (size_t i = 0; i < words.size(); ++i) {
+    EXPECT_EQ(r.word.count(dataset + "/" + kStages[i]) ? r.word.at(dataset + "/" + kStages[i]) : "",
+              words[i])
+        << dataset << " " << kStages[i] << "\n" << r.out;
+  }
+}
+
+const std::vector<std::string> kAllRan(6, "ran"), kAllSkipped(6, "skipped");
+
+TEST_F(RunnerTest, FirstRunRunsEverythingAndANoChangeRerunSkipsEverything) {
+  Result first = Viewtour("run");
+  ASSERT_EQ(first.rc, 0) << first.out;
+  ExpectWords(first, "a", kAllRan);
+  EXPECT_TRUE(fs::exists(dir_ / "work" / "runs" / "a" / "optimize" / "solution.h5"));
+  EXPECT_TRUE(fs::exists(dir_ / "work" / "runs" / "a" / "export" / "export" / "plan.csv"));
+  Result second = Viewtour("run");
+  ASSERT_EQ(second.rc, 0) << second.out;
+  ExpectWords(second, "a", kAllSkipped);
+  EXPECT_NE(second.out.find("(up to date)"), std::string::npos);
+}
+
+TEST_F(RunnerTest, OptimizeOptionChangeRerunsOptimizeAndExportOnly) {
+  ASSERT_EQ(Viewtour("run").rc, 0);
+  Result r = Viewtour("run --set optimize.time_limit=7");
+  ASSERT_EQ(r.rc, 0) << r.out;
+  ExpectWords(r, "a", {"skipped", "skipped", "skipped", "skipped", "ran", "ran"});
+  EXPECT_NE(r.out.find("option time_limit changed (5.0 -> 7.0)"), std::string::npos) << r.out;
+  // Going back to the old value finds the old entries again.
+  ExpectWords(Viewtour("run"), "a", kAllSkipped);
+}
+
+TEST_F(RunnerTest, SampleSpacingChangeRerunsEverythingDownstreamOfSurface) {
+  ASSERT_EQ(Viewtour("run").rc, 0);
+  Result r = Viewtour("run --set surface.sample_spacing=0.25");
+  ASSERT_EQ(r.rc, 0) << r.out;
+  ExpectWords(r, "a", kAllRan);
+  EXPECT_NE(r.out.find("option sample_spacing changed"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("input surface changed"), std::string::npos) << r.out;
+}
+
+TEST_F(RunnerTest, TouchingTheMeshRerunsNothingButNewBytesDo) {
+  ASSERT_EQ(Viewtour("run").rc, 0);
+  fs::path mesh = dir_ / "meshes" / "a.obj";
+  struct utimbuf times {1000000000, 1000000000};
+  ASSERT_EQ(utime(mesh.c_str(), &times), 0);
+  ExpectWords(Viewtour("run"), "a", kAllSkipped);
+  Write(mesh, "v 0 0 0\nv 3 0 0\nv 0 3 0\nf 1 2 3\n");
+  Result r = Viewtour("run");
+  ExpectWords(r, "a", kAllRan);
+  EXPECT_NE(r.out.find("mesh content changed"), std::string::npos) << r.out;
+}
+
+TEST_F(RunnerTest, SameMeshBytesAtAnotherPathHitTheCache) {
+  ASSERT_EQ(Viewtour("run").rc, 0);
+  fs::create_directories(dir_ / "elsewhere");
+  fs::copy_file(dir_ / "meshes" / "a.obj", dir_ / "elsewhere" / "renamed.obj");
+  WritePipeline("  - {name: a, mesh: meshes/a.obj}\n  - {name: copy, mesh: elsewhere/renamed.obj}\n");
+  Result r = Viewtour("run");
+  ASSERT_EQ(r.rc, 0) << r.out;
+  ExpectWords(r, "copy", kAllSkipped);
+  EXPECT_NE(r.out.find("cached result reused"), std::string::npos) << r.out;
+  EXPECT_EQ(Entries("surface").size(), 1u);
+  EXPECT_EQ(fs::read_symlink(dir_ / "work" / "runs" / "copy" / "export"),
+            fs::read_symlink(dir_ / "work" / "runs" / "a" / "export"));
+}
+
+TEST_F(RunnerTest, ThreadsAndLogLevelChangeNothing) {
+  ASSERT_EQ(Viewtour("run").rc, 0);
+  Result r = Viewtour("run --set surface.threads=1 --set optimize.log_level=debug "
+                      "--set visibility.threads=2");
+  ASSERT_EQ(r.rc, 0) << r.out;
+  ExpectWords(r, "a", kAllSkipped);
+}
+
+TEST_F(RunnerTest, StageVersionIsPartOfTheKey) {
+  ASSERT_EQ(Viewtour("run").rc, 0);
+  Result r = Viewtour("run", "FAKE_STAGE_VERSION=0.2.0");
+  ExpectWords(r, "a", kAllRan);
+  EXPECT_NE(r.out.find("version 0.1.0 -> 0.2.0"), std::string::npos) << r.out;
+}
+
+TEST_F(RunnerTest, CameraBlockReachesEveryStageDeclaringTheOption) {
+  ASSERT_EQ(Viewtour("run").rc, 0);
+  std::string vp = Read(dir_ / "work" / "runs" / "a" / "viewpoints" / "viewpoints.h5");
+  std::string ex = Read(dir_ / "work" / "runs" / "a" / "export" / "export" / "plan.csv");
+  EXPECT_NE(vp.find("option focal_mm 10.0"), std::string::npos) << vp;
+  EXPECT_NE(ex.find("option focal_mm 10.0"), std::string::npos) << ex;
+  // A per-dataset camera override wins over the shared block, only for that dataset.
+  WritePipeline("  - name: a\n    mesh: meshes/a.obj\n    camera: {focal_mm: 24}\n");
+  Result r = Viewtour("run");
+  ExpectWords(r, "a", {"skipped", "ran", "ran", "ran", "ran", "ran"});
+}
+
+TEST_F(RunnerTest, KilledStageLeavesNoPromotedOutputAndTheNextRunRedoesIt) {
+  fs::path pidfile = dir_ / "stage.pid";
+  pid_t runner = fork();
+  if (runner == 0) {
+    std::string cmd = "cd " + dir_.string() + " && FAKE_STAGE_SLEEP_graph=30 FAKE_STAGE_PIDFILE=" +
+                      pidfile.string() + " exec " + VIEWTOUR_EXE + " run > run.log 2>&1";
+    execl("/bin/sh", "sh", "-c", cmd.c_str(), nullptr);
+    _exit(127);
+  }
+  for (int i = 0; i < 300 && !fs::exists(pidfile); ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  ASSERT_TRUE(fs::exists(pidfile)) << Read(dir_ / "run.log");
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  pid_t stage = std::stoi(Read(pidfile));
+  // The partial output exists only in a temporary folder.
+  bool partial_in_tmp = false;
+  for (const auto& e : fs::directory_iterator(dir_ / "work" / "cache" / "graph")) {
+    std::string name = e.path().filename().string();
+    if (name.rfind(".tmp-", 0) == 0 && fs::exists(e.path() / "graph.h5")) partial_in_tmp = true;
+  }
+  EXPECT_TRUE(partial_in_tmp);
+  ASSERT_EQ(kill(stage, SIGKILL), 0);
+  int status = 0;
+  waitpid(runner, &status, 0);
+  std::string log = Read(dir_ / "run.log");
+  EXPECT_EQ(WEXITSTATUS(status), 1) << log;
+  EXPECT_NE(log.find("graph       FAILED   (killed by signal 9"), std::string::npos) << log;
+  EXPECT_TRUE(Entries("graph").empty());
+  EXPECT_FALSE(fs::exists(dir_ / "work" / "runs" / "a" / "graph"));
+  Result status_out = Viewtour("status");
+  EXPECT_EQ(status_out.word["a/graph"], "failed") << status_out.out;
+  Result again = Viewtour("run");
+  ASSERT_EQ(again.rc, 0) << again.out;
+  ExpectWords(again, "a", {"skipped", "skipped", "skipped", "ran", "ran", "ran"});
+  EXPECT_EQ(Read(dir_ / "work" / "runs" / "a" / "graph" / "graph.h5").find("partial"),
+            std::string::npos);
+}
+
+TEST_F(RunnerTest, KilledRunnerLeavesNoPromotedOutput) {
+  fs::path pidfile = dir_ / "stage.pid";
+  pid_t runner = fork();
+  if (runner == 0) {
+    setpgid(0, 0);
+    std::string cmd = "cd " + dir_.string() + " && FAKE_STAGE_SLEEP_surface=30 FAKE_STAGE_PIDFILE=" +
+                      pidfile.string() + " exec " + VIEWTOUR_EXE + " run > run.log 2>&1";
+    execl("/bin/sh", "sh", "-c", cmd.c_str(), nullptr);
+    _exit(127);
+  }
+  for (int i = 0; i < 300 && !fs::exists(pidfile); ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  ASSERT_TRUE(fs::exists(pidfile));
+  kill(-runner, SIGKILL);  // the runner and the stage, as a crash or scancel would
+  waitpid(runner, nullptr, 0);
+  EXPECT_TRUE(Entries("surface").empty());
+  Result again = Viewtour("run");
+  ASSERT_EQ(again.rc, 0) << again.out;
+  ExpectWords(again, "a", kAllRan);
+  for (const auto& e : fs::directory_iterator(dir_ / "work" / "cache" / "surface")) {
+    EXPECT_NE(e.path().filename().string().rfind(".tmp-", 0), 0u) << "leftover " << e.path();
+  }
+}
+
+TEST_F(RunnerTest, TruncatedCachedArtifactIsDetectedAndRebuilt) {
+  ASSERT_EQ(Viewtour("run").rc, 0);
+  fs::path vis = dir_ / "work" / "runs" / "a" / "visibility" / "visibility.h5";
+  fs::resize_file(vis, 5);
+  Result st = Viewtour("status");
+  EXPECT_EQ(st.word["a/visibility"], "stale") << st.out;
+  EXPECT_NE(st.out.find("cached output damaged: visibility.h5: 5 bytes"), std::string::npos)
+      << st.out;
+  Result r = Viewtour("run");
+  ASSERT_EQ(r.rc, 0) << r.out;
+  ExpectWords(r, "a", {"skipped", "skipped", "ran", "skipped", "skipped", "skipped"});
+  EXPECT_GT(fs::file_size(vis), 5u);
+}
+
+TEST_F(RunnerTest, BatchWithOneBadDatasetCompletesTheOthersAndNamesTheFailure) {
+  WritePipeline("  - {name: a, mesh: meshes/a.obj}\n  - {name: bad, mesh: meshes/bad.obj}\n"
+                "  - {name: b, mesh: meshes/b.obj}\n");
+  Result r = Viewtour("run -j 2");
+  EXPECT_EQ(r.rc, 1) << r.out;
+  ExpectWords(r, "a", kAllRan);
+  ExpectWords(r, "b", kAllRan);
+  ExpectWords(r, "bad", {"FAILED", "not", "not", "not", "not", "not"});
+  EXPECT_NE(r.out.find("1 failed (bad (surface))"), std::string::npos) << r.out;
+  fs::path log = dir_ / "work" / "logs" / "bad" / "surface.log";
+  EXPECT_NE(r.out.find("log: " + log.string()), std::string::npos) << r.out;
+  EXPECT_NE(Read(log).find("bad vertex"), std::string::npos);
+  EXPECT_NE(r.out.find("bad.obj: line 1: bad vertex"), std::string::npos) << r.out;
+}
+
+TEST_F(RunnerTest, DatasetsUntilAndForceSelectWhatRuns) {
+  Result r = Viewtour("run --until graph");
+  ASSERT_EQ(r.rc, 0) << r.out;
+  EXPECT_EQ(r.word["a/graph"], "ran");
+  EXPECT_EQ(r.word.count("a/visibility"), 0u) << r.out;
+  EXPECT_EQ(r.word.count("a/optimize"), 0u) << r.out;
+  Result dry = Viewtour("run --dry-run");
+  EXPECT_EQ(dry.word["a/graph"], "skip") << dry.out;
+  EXPECT_EQ(dry.word["a/visibility"], "would") << dry.out;
+  EXPECT_TRUE(Entries("visibility").empty());
+  Result forced = Viewtour("run --force graph");
+  EXPECT_EQ(forced.word["a/graph"], "ran") << forced.out;
+  EXPECT_NE(forced.out.find("(--force)"), std::string::npos);
+  // Same bytes again: the forced graph has the same content hash, so optimize is not stale.
+  ExpectWords(Viewtour("run"), "a", kAllSkipped);
+}
+
+TEST_F(RunnerTest, UnknownKeysAndBadValuesFailWithTheirPathAndLine) {
+  Write(dir_ / "pipeline.yaml",
+        "workdir: work\nstages_dir: bin\ndatasets:\n  - {name: a, mesh: meshes/a.obj}\n"
+        "optimize:\n  time_limt: 5\n");
+  Result r = Viewtour("validate");
+  EXPECT_EQ(r.rc, 3) << r.out;
+  EXPECT_NE(r.out.find("pipeline.yaml:6: optimize.time_limt: unknown option of viewtour-optimize"),
+            std::string::npos)
+      << r.out;
+  Write(dir_ / "pipeline.yaml",
+        "workdir: work\nstages_dir: bin\ndatasets:\n  - name: a\n    mesh: meshes/a.obj\n"
+        "    surfce: {scale: 2}\n");
+  r = Viewtour("validate");
+  EXPECT_EQ(r.rc, 3);
+  EXPECT_NE(r.out.find("pipeline.yaml:6: datasets[0].surfce: unknown key"), std::string::npos)
+      << r.out;
+  Write(dir_ / "pipeline.yaml",
+        "workdir: work\nstages_dir: bin\nexecuter: local\ndatasets:\n  - {name: a, mesh: meshes/a.obj}\n");
+  r = Viewtour("run");
+  EXPECT_EQ(r.rc, 3);
+  EXPECT_NE(r.out.find("pipeline.yaml:3: executer: unknown key"), std::string::npos) << r.out;
+  WritePipeline("  - {name: a, mesh: meshes/a.obj}\n", "surface:\n  sample_spacing: -1\n  up_axis: x\n");
+  r = Viewtour("validate");
+  EXPECT_EQ(r.rc, 3);
+  EXPECT_NE(r.out.find(":10: surface.sample_spacing: -1.0 is below the minimum 0.001"),
+            std::string::npos)
+      << r.out;
+  EXPECT_NE(r.out.find(":11: surface.up_axis: 'x' is not one of auto, z, y"), std::string::npos)
+      << r.out;
+  r = Viewtour("validate --set optimize.seed=1.5");
+  EXPECT_NE(r.out.find("--set optimize.seed=1.5: optimize.seed: 1.5 is not an integer"),
+            std::string::npos)
+      << r.out;
+  WritePipeline("  - {name: a, mesh: meshes/a.obj}\n", "camera:\n  focal_mmm: 3\n");
+  r = Viewtour("validate");
+  EXPECT_NE(r.out.find("camera.focal_mmm: no stage declares this camera option"),
+            std::string::npos)
+      << r.out;
+  WritePipeline("  - {name: a, mesh: meshes/a.obj}\n");
+  r = Viewtour("validate");
+  EXPECT_EQ(r.rc, 0) << r.out;
+  EXPECT_TRUE(!fs::exists(dir_ / "work" / "cache" / "surface") || Entries("surface").empty());
+}
+
+TEST_F(RunnerTest, StatusAndCleanFollowTheEntriesInUse) {
+  Result st = Viewtour("status");
+  EXPECT_EQ(st.word["a/surface"], "missing") << st.out;
+  ASSERT_EQ(Viewtour("run").rc, 0);
+  st = Viewtour("status");
+  for (const char* s : kStages) EXPECT_EQ(st.word[std::string("a/") + s], "up") << st.out;
+  st = Viewtour("status --set optimize.seed=9");
+  EXPECT_EQ(st.word["a/optimize"], "stale") << st.out;
+  EXPECT_NE(st.out.find("option seed changed (1 -> 9)"), std::string::npos) << st.out;
+  EXPECT_EQ(st.word["a/export"], "stale") << st.out;
+  ASSERT_EQ(Viewtour("run --set optimize.seed=9").rc, 0);
+  EXPECT_EQ(Entries("optimize").size(), 2u);
+  // The plain pipeline (seed 1) still uses the first entries: clean keeps them.
+  Result keep = Viewtour("clean");
+  EXPECT_EQ(Entries("optimize").size(), 2u) << keep.out;
+  Result clean = Viewtour("clean --set optimize.seed=9");
+  EXPECT_EQ(clean.rc, 0) << clean.out;
+  EXPECT_EQ(Entries("optimize").size(), 1u) << clean.out;
+  EXPECT_EQ(Entries("export").size(), 1u) << clean.out;
+  EXPECT_EQ(Entries("surface").size(), 1u) << clean.out;
+  // What is left is what the runs links use: a run with seed 9 is up to date.
+  ExpectWords(Viewtour("run --set optimize.seed=9"), "a", kAllSkipped);
+}
+
+TEST_F(RunnerTest, SlurmScriptWritesOneJobPerStaleStageWithAfterokDependencies) {
+  WritePipeline("  - {name: a, mesh: meshes/a.obj}\n  - {name: b, mesh: meshes/b.obj}\n",
+                "executor:\n  type: local\n  slurm:\n    partition: cpu\n    time: \"01:00:00\"\n"
+                "    cpus: 2\n    stages:\n      optimize: {cpus: 8, mem: 16G}\n");
+  ASSERT_EQ(Viewtour("run --datasets a --until viewpoints").rc, 0);
+  Result r = Viewtour("slurm-script jobs");
+  ASSERT_EQ(r.rc, 0) << r.out;
+  EXPECT_FALSE(fs::exists(dir_ / "jobs" / "a.surface.sbatch"));  // cached: not submitted
+  EXPECT_TRUE(fs::exists(dir_ / "jobs" / "a.visibility.sbatch"));
+  EXPECT_TRUE(fs::exists(dir_ / "jobs" / "b.surface.sbatch"));
+  std::string opt = Read(dir_ / "jobs" / "a.optimize.sbatch");
+  EXPECT_NE(opt.find("#SBATCH --cpus-per-task=8"), std::string::npos) << opt;
+  EXPECT_NE(opt.find("#SBATCH --mem=16G"), std::string::npos) << opt;
+  EXPECT_NE(opt.find("#SBATCH --partition=cpu"), std::string::npos) << opt;
+  EXPECT_NE(opt.find("exec-stage"), std::string::npos) << opt;
+  std::string submit = Read(dir_ / "jobs" / "submit.sh");
+  EXPECT_NE(submit.find("--dependency=afterok:${j_a_visibility%%;*}:${j_a_graph%%;*}"),
+            std::string::npos)
+      << submit;
+  EXPECT_EQ(submit.find("j_a_surface="), std::string::npos) << submit;
+}
+
+// The real stages on the bundled demo scene (skipped until all six are built).
+class DemoTest : public ::testing::Test {};
+
+TEST_F(DemoTest, RealStagesRerunOnlyWhatChanged) {
+  fs::path bin = VIEWTOUR_BIN_DIR;
+  for (const char* s : kStages) {
+    if (!fs::exists(bin / (std::string("viewtour-") + s))) {
+      GTEST_SKIP() << "viewtour-" << s << " is not built";
+    }
+  }
+  fs::path pipeline = fs::path(VIEWTOUR_SOURCE_DIR) / "pipeline.yaml";
+  fs::path work = fs::temp_directory_path() / ("viewtour-demo-test-" + std::to_string(getpid()));
+  fs::remove_all(work);
+  // The greedy solver keeps this fast; the GA's own tests cover it.
+  std::string base = std::string("SOURCE_DATE_EPOCH=1700000000 ") + VIEWTOUR_EXE + " run " +
+                     pipeline.string() + " --set workdir=" + work.string() +
+                     " --set optimize.solver=greedy";
+  Result first = Sh(base);
+  ASSERT_EQ(first.rc, 0) << first.out;
+  ExpectWords(first, "demo", kAllRan);
+  auto t0 = std::chrono::steady_clock::now();
+  Result second = Sh(base);
+  double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  std::printf("no-change rerun of the demo: %.2f s\n", seconds);
+  ExpectWords(second, "demo", kAllSkipped);
+  Result opt = Sh(base + " --set optimize.seed=7");
+  ASSERT_EQ(opt.rc, 0) << opt.out;
+  ExpectWords(opt, "demo", {"skipped", "skipped", "skipped", "skipped", "ran", "ran"});
+  Result threads = Sh(base + " --set visibility.threads=1 --set surface.log_level=warn");
+  ExpectWords(threads, "demo", kAllSkipped);
+  EXPECT_TRUE(fs::exists(work / "runs" / "demo" / "export" / "export" / "mission.plan"));
+  fs::remove_all(work);
+}
+
+}  // namespace

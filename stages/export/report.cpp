@@ -113,11 +113,20 @@ std::string ConvergencePlot(const ExportContext& ctx) {
     p.Message("solver '" + ctx.solution->solver + "' recorded no generations (/history empty)");
     return p.Svg("GA convergence", "generation", "F", false);
   }
+  // The range covers every best F, and the mean F up to its 90th percentile: early generations
+  // with penalised (infeasible) members would otherwise flatten the best-F curve.
   double lo = 1e300, hi = -1e300;
+  std::vector<double> means;
   for (size_t i = 0; i < g; ++i) {
     for (int c : {1, 2}) {
-      if (std::isfinite(h[4 * i + c])) { lo = std::min(lo, h[4 * i + c]); hi = std::max(hi, h[4 * i + c]); }
+      if (std::isfinite(h[4 * i + c])) lo = std::min(lo, h[4 * i + c]);
     }
+    if (std::isfinite(h[4 * i + 1])) hi = std::max(hi, h[4 * i + 1]);
+    if (std::isfinite(h[4 * i + 2])) means.push_back(h[4 * i + 2]);
+  }
+  if (!means.empty()) {
+    std::sort(means.begin(), means.end());
+    hi = std::max(hi, means[static_cast<size_t>(0.9 * (means.size() - 1))]);
   }
   if (!(hi > lo)) { hi = lo + 1; lo -= 1; }
   double pad = 0.05 * (hi - lo);
@@ -129,7 +138,10 @@ std::string ConvergencePlot(const ExportContext& ctx) {
     p.body << "<polyline fill=\"none\" stroke=\"" << (c == 1 ? "#1f6fd1" : "#e08a1e")
            << "\" stroke-width=\"2\" points=\"";
     for (size_t i = 0; i < g; ++i) {
-      if (std::isfinite(h[4 * i + c])) p.body << p.X(h[4 * i]) << ',' << p.Y(h[4 * i + c]) << ' ';
+      if (std::isfinite(h[4 * i + c])) {
+        p.body << Fixed(p.X(h[4 * i]), 2) << ','
+               << Fixed(p.Y(std::min(h[4 * i + c], p.y1)), 2) << ' ';  // clipped at the top
+      }
     }
     p.body << "\"/>\n";
   }

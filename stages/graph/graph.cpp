@@ -495,11 +495,29 @@ GraphData RunGraph(const GraphOptions& options, const SurfaceData& surface,
         dropped_mandatory);
   }
 
+  // The adjacency as flat CSR with its energies: the direct edges of the output, and what the
+  // Dijkstra searches relax (the same doubles, so closure sums re-add exactly).
+  std::vector<uint64_t> adj_ptr(n + 1, 0);
+  for (size_t i = 0; i < n; ++i) adj_ptr[i + 1] = adj_ptr[i] + adj[i].size();
+  std::vector<uint32_t> adj_dst(adj_ptr[n]);
+  std::vector<double> adj_energy(adj_ptr[n]);
+  for (size_t i = 0; i < n; ++i) {
+    std::copy(adj[i].begin(), adj[i].end(), adj_dst.begin() + adj_ptr[i]);
+    for (uint64_t k = adj_ptr[i]; k < adj_ptr[i + 1]; ++k) {
+      adj_energy[k] = coeff.Energy(P(i), P(adj_dst[k]));
+    }
+  }
+  std::vector<std::vector<uint32_t>>().swap(adj);
+  auto adjacent = [&](size_t i, uint32_t j) {
+    return std::binary_search(adj_dst.begin() + adj_ptr[i], adj_dst.begin() + adj_ptr[i + 1], j);
+  };
+
   // 4. Closure edges: the cheapest path (Dijkstra on energy) to every kept viewpoint within r_c
   // that is not adjacent.
   auto t_closure = std::chrono::steady_clock::now();
   std::vector<SourceClosure> closure(n);
   std::vector<uint32_t> closure_targets(n, 0);  // non-adjacent kept pairs within r_c, per source
+  std::vector<uint32_t> closure_settled(n, 0);  // viewpoints each search settled
   if (r_c > 0 && n > 1) {
     PointGrid grid(pos, r_c);
     const double detour = options.closure_max_detour;
@@ -510,19 +528,24 @@ GraphData RunGraph(const GraphOptions& options, const SurfaceData& surface,
           DijkstraWorkspace& ws = workspaces.local();
           ws.Init(n);
           std::vector<uint32_t> targets;
+          std::vector<std::pair<double, uint32_t>> limits;  // (energy limit, target), descending
           for (size_t i = r.begin(); i != r.end(); ++i) {
             progress.Add();
             if (!g.kept[i]) continue;
             targets.clear();
             grid.ForEachWithin(P(i), r_c, [&](uint32_t j, double) {
-              if (j != i && g.kept[j] && !std::binary_search(adj[i].begin(), adj[i].end(), j)) {
+              if (j != i && g.kept[j] && !adjacent(i, j)) {
                 targets.push_back(j);
               }
             });
             if (targets.empty()) continue;
             std::sort(targets.begin(), targets.end());
-            double bound = 0;
-            for (uint32_t t : targets) bound = std::max(bound, detour * coeff.Energy(P(i), P(t)));
+            // The search ends when every target is settled, or when the cost passes the largest
+            // limit among the targets still open.
+            limits.clear();
+            for (uint32_t t : targets) limits.emplace_back(detour * coeff.Energy(P(i), P(t)), t);
+            std::sort(limits.begin(), limits.end(), std::greater<>());
+            size_t top = 0;
             size_t open_targets = targets.size();
             for (uint32_t t : targets) ws.settled[t] = 2, ws.touched.push_back(t);  // 2 = target
             auto push = [&](uint32_t v, double c, uint32_t from) {
@@ -542,13 +565,15 @@ GraphData RunGraph(const GraphOptions& options, const SurfaceData& surface,
               auto [c, u] = ws.heap.back();
               ws.heap.pop_back();
               if (c > ws.cost[u] || ws.settled[u] == 1 || ws.settled[u] == 3) continue;
-              if (c > bound) break;
+              if (c > limits[top].first) break;
               if (ws.settled[u] == 2) --open_targets;
               ws.settled[u] = ws.settled[u] == 2 ? 3 : 1;  // 3 = settled target
-              Vec3 pu = P(u);
-              for (uint32_t v : adj[u]) {
+              ++closure_settled[i];
+              while (top + 1 < limits.size() && ws.settled[limits[top].second] == 3) ++top;
+              for (uint64_t k = adj_ptr[u]; k < adj_ptr[u + 1]; ++k) {
+                uint32_t v = adj_dst[k];
                 if (ws.settled[v] == 1 || ws.settled[v] == 3) continue;
-                push(v, c + coeff.Energy(pu, P(v)), u);
+                push(v, c + adj_energy[k], u);
               }
             }
             closure_targets[i] = targets.size();
@@ -578,19 +603,21 @@ GraphData RunGraph(const GraphOptions& options, const SurfaceData& surface,
   // 5. CSR, dst ascending per source: direct and closure edges are disjoint sets.
   g.src_ptr.assign(n + 1, 0);
   g.via_ptr.assign(1, 0);
-  uint64_t closure_edges = 0, via_total = 0, closure_pairs = 0;
+  uint64_t closure_edges = 0, via_total = 0, closure_pairs = 0, settled_total = 0;
   for (size_t i = 0; i < n; ++i) {
     closure_pairs += closure_targets[i];
-    const std::vector<uint32_t>& direct = adj[i];
+    settled_total += closure_settled[i];
     const SourceClosure& c = closure[i];
-    size_t a = 0, b = 0, via_pos = 0;
-    while (a < direct.size() || b < c.dst.size()) {
-      bool take_direct = b == c.dst.size() || (a < direct.size() && direct[a] < c.dst[b]);
+    uint64_t a = adj_ptr[i], a_end = adj_ptr[i + 1];
+    size_t b = 0, via_pos = 0;
+    while (a < a_end || b < c.dst.size()) {
+      bool take_direct = b == c.dst.size() || (a < a_end && adj_dst[a] < c.dst[b]);
       if (take_direct) {
-        uint32_t j = direct[a++];
+        uint32_t j = adj_dst[a];
         g.dst.push_back(j);
-        g.energy.push_back(coeff.Energy(P(i), P(j)));
+        g.energy.push_back(adj_energy[a]);
         g.length.push_back((P(j) - P(i)).norm());
+        ++a;
       } else {
         g.dst.push_back(c.dst[b]);
         g.energy.push_back(c.energy[b]);
@@ -606,7 +633,6 @@ GraphData RunGraph(const GraphOptions& options, const SurfaceData& surface,
     via_total += c.via.size();
     g.src_ptr[i + 1] = g.dst.size();
   }
-  std::vector<std::vector<uint32_t>>().swap(adj);
   std::vector<SourceClosure>().swap(closure);
 
   size_t kept = n - dropped;
@@ -635,6 +661,7 @@ GraphData RunGraph(const GraphOptions& options, const SurfaceData& surface,
       {"closure_edges", double(closure_edges)},
       {"closure_via_total", double(via_total)},
       {"closure_pairs", double(closure_pairs)},
+      {"closure_settled_total", double(settled_total)},
       {"closure_pairs_over_detour", double(closure_pairs - closure_edges)},
       {"start_links", double(start_links)},
       {"start_links_beyond_radius", double(start_links_new)},

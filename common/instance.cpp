@@ -43,9 +43,83 @@ std::vector<uint8_t> Reach(const Instance& in, uint32_t root, bool forward,
   return seen;
 }
 
-// Usable viewpoints: kept, in the start's strongly connected component, and able to sit between
-// two different neighbours (or on a 2-cycle with the start). Iterated to a fixed point because
-// removing one viewpoint can strand another.
+// Blocks (biconnected components) of the undirected graph over `allowed` viewpoints that contain
+// the start: block[k] = index of the start's block holding k, or -1. A simple cycle through the
+// start stays inside one such block (exact for symmetric edge sets; a necessary condition
+// otherwise). Iterative Tarjan rooted at the start: every DFS child subtree of the root closes
+// one block containing the root.
+std::vector<int32_t> StartBlocks(const Instance& in, const std::vector<uint8_t>& allowed,
+                                 std::vector<uint32_t>* block_size) {
+  const uint32_t n = in.num_viewpoints;
+  std::vector<int32_t> block(n, -1);
+  block_size->clear();
+  if (n == 0 || !allowed[0]) return block;
+  std::vector<std::vector<uint32_t>> adj(n);
+  for (uint32_t i = 0; i < n; ++i) {
+    if (!allowed[i]) continue;
+    for (uint64_t e = in.out_ptr[i]; e < in.out_ptr[i + 1]; ++e) {
+      uint32_t j = in.out_dst[e];
+      if (allowed[j]) {
+        adj[i].push_back(j);
+        adj[j].push_back(i);
+      }
+    }
+  }
+  for (auto& a : adj) {
+    std::sort(a.begin(), a.end());
+    a.erase(std::unique(a.begin(), a.end()), a.end());
+  }
+  std::vector<int64_t> disc(n, -1), low(n, 0);
+  std::vector<uint32_t> parent(n, UINT32_MAX);
+  std::vector<size_t> next(n, 0);
+  std::vector<uint32_t> vstack;  // vertices in DFS order since the current root child started
+  int64_t time = 0;
+  disc[0] = low[0] = time++;
+  for (uint32_t child : adj[0]) {
+    if (disc[child] >= 0) continue;
+    vstack.clear();
+    std::vector<uint32_t> stack{child};
+    parent[child] = 0;
+    disc[child] = low[child] = time++;
+    vstack.push_back(child);
+    while (!stack.empty()) {
+      uint32_t v = stack.back();
+      if (next[v] < adj[v].size()) {
+        uint32_t w = adj[v][next[v]++];
+        if (disc[w] < 0) {
+          parent[w] = v;
+          disc[w] = low[w] = time++;
+          vstack.push_back(w);
+          stack.push_back(w);
+        } else if (w != parent[v]) {
+          low[v] = std::min(low[v], disc[w]);
+        }
+      } else {
+        stack.pop_back();
+        if (!stack.empty()) low[stack.back()] = std::min(low[stack.back()], low[v]);
+      }
+    }
+    // The root's block with this child: vertices whose path to the root avoids an articulation
+    // point, i.e. the child and every descendant not cut off below an inner vertex.
+    const int32_t id = static_cast<int32_t>(block_size->size());
+    uint32_t size = 1;
+    for (uint32_t v : vstack) {
+      uint32_t p = parent[v];
+      bool in_block = (p == 0) || (block[p] == id && low[v] < disc[p]);
+      if (in_block) {
+        block[v] = id;
+        ++size;
+      }
+    }
+    block_size->push_back(size);
+  }
+  block[0] = -1;
+  return block;
+}
+
+// Usable viewpoints: kept, in the start's strongly connected component, in a block with the
+// start, and able to sit between two different neighbours (or on a 2-cycle with the start).
+// Iterated to a fixed point because removing one viewpoint can strand another.
 std::vector<uint8_t> UsableViewpoints(const Instance& in) {
   std::vector<uint8_t> usable = in.kept;
   if (in.num_viewpoints == 0) return usable;
@@ -79,6 +153,17 @@ std::vector<uint8_t> UsableViewpoints(const Instance& in) {
         if (distinct) break;
       }
       if (!distinct && !two_cycle) {
+        usable[k] = 0;
+        changed = true;
+      }
+    }
+    std::vector<uint32_t> sizes;
+    auto block = StartBlocks(in, usable, &sizes);
+    for (uint32_t k = 1; k < in.num_viewpoints; ++k) {
+      if (!usable[k]) continue;
+      // A block of two is a bridge: only the 2-stop tour (0, k), kept by the 2-cycle test above.
+      if (block[k] < 0 || (sizes[block[k]] < 3 && !(std::isfinite(in.EdgeEnergy(0, k)) &&
+                                                     std::isfinite(in.EdgeEnergy(k, 0))))) {
         usable[k] = 0;
         changed = true;
       }
@@ -283,6 +368,20 @@ std::vector<std::string> InfeasibilityReasons(const Instance& in) {
       reasons.push_back("mandatory viewpoint " + std::to_string(k) +
                         " cannot lie on a tour through the start (no return path, or a single "
                         "neighbour under strict adjacency)");
+    }
+  }
+  {
+    std::vector<uint32_t> sizes;
+    auto block = StartBlocks(in, in.usable, &sizes);
+    uint32_t first = UINT32_MAX;
+    for (uint32_t k : in.mandatory_list) {
+      if (k == 0 || !in.usable[k]) continue;
+      if (first == UINT32_MAX) {
+        first = k;
+      } else if (block[k] != block[first]) {
+        reasons.push_back("mandatory viewpoints " + std::to_string(first) + " and " + std::to_string(k) +
+                          " cannot lie on one tour: every route between them passes through the start");
+      }
     }
   }
   const uint32_t kappa = static_cast<uint32_t>(std::max(in.min_views, 0));

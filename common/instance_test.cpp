@@ -146,6 +146,51 @@ TEST(Instance, InfeasibleInstancesNameTheCulprit) {
   EXPECT_NE(reasons[0].find("mandatory viewpoint 3 cannot lie on a tour"), std::string::npos);
 }
 
+// Viewpoints 3 and 4 form a triangle with 2, which is a cut vertex: no simple tour through the
+// start can reach them, although each has two distinct neighbours.
+TEST(Instance, ViewpointsBehindACutVertexAreNotUsable) {
+  ViewpointsData vp;
+  vp.positions.assign(15, 0);
+  vp.mandatory = {0};
+  vp.directions = {1, 0, 0};
+  vp.yaw_deg = {0};
+  vp.pitch_deg = {0};
+  VisibilityData vis;
+  vis.num_viewpoints = 5;
+  vis.num_directions = 1;
+  vis.num_samples = 1;
+  vis.pose_ptr = {0, 0, 1, 2, 3, 4};
+  vis.sample = {0, 0, 0, 0};
+  vis.hemi = {1, 1, 1, 1};
+  vis.hemi_gamma = {1.0f};
+  vis.hemi_directions = {0, 0, 1};
+  vis.view_count = {4};
+  vis.constrained = {1};
+  vis.min_views = 3;
+  GraphData g;
+  // 0-1, 0-2, 1-2, 2-3, 2-4, 3-4, both directions.
+  g.src_ptr = {0, 2, 4, 8, 10, 12};
+  g.dst = {1, 2, 0, 2, 0, 1, 3, 4, 2, 4, 2, 3};
+  g.energy.assign(12, 1.0);
+  g.length.assign(12, 1.0);
+  g.via_ptr.assign(13, 0);
+  g.kept.assign(5, 1);
+  Instance in = BuildInstance(vp, vis, g);
+  EXPECT_EQ(in.usable, (std::vector<uint8_t>{1, 1, 1, 0, 0}));
+  auto reasons = InfeasibilityReasons(in);
+  ASSERT_EQ(reasons.size(), 1u);
+  EXPECT_NE(reasons[0].find("sample (usable poses) 0 (2)"), std::string::npos) << reasons[0];
+  // Closing the cut (edge 1-3) makes them usable.
+  g.src_ptr = {0, 2, 5, 9, 12, 14};
+  g.dst = {1, 2, 0, 2, 3, 0, 1, 3, 4, 1, 2, 4, 2, 3};
+  g.energy.assign(14, 1.0);
+  g.length.assign(14, 1.0);
+  g.via_ptr.assign(15, 0);
+  in = BuildInstance(vp, vis, g);
+  EXPECT_EQ(in.usable, (std::vector<uint8_t>{1, 1, 1, 1, 1}));
+  EXPECT_TRUE(InfeasibilityReasons(in).empty());
+}
+
 TEST(Instance, LoadChecksArtifactsBelongTogether) {
   fs::path dir = fs::temp_directory_path() / ("viewtour_instance_test_" + std::to_string(getpid()));
   fs::create_directories(dir);

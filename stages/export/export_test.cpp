@@ -1037,3 +1037,33 @@ TEST(ExportDeterminism, SameInputsGiveByteIdenticalFolders) {
   EXPECT_EQ(files, 10u);  // plan.csv, 2 QGC, kmz, 1 litchi, kml, geojson, ply, summary, report
   fs::remove_all(root);
 }
+
+TEST(ExportEdgeCases, TourOfTheStartAlone) {
+  fs::path root = fs::temp_directory_path() / ("viewtour_export_one_" + std::to_string(getpid()));
+  fs::remove_all(root);
+  Scene sc = MakeScene(root, "EPSG:7415", kDenHaagOrigin, 12);
+  SolutionData sol = sc.sol;
+  sol.tour = {0};
+  sol.photo_viewpoint = {0, 0};
+  sol.photo_direction = {3, 17};
+  sol.history.clear();
+  sol.solver = "greedy";
+  ArtifactHeader h;
+  h.producer = "export_test";
+  h.inputs = json::array({InputEntry("viewpoints", sc.viewpoints),
+                          InputEntry("visibility", sc.visibility), InputEntry("graph", sc.graph)});
+  WriteSolution(sc.solution, h, sol);
+  auto r = RunExport(ExportOptions{}, Inputs(sc, root / "out"));
+  EXPECT_EQ(r.summary["counts"]["waypoints"], 1);
+  EXPECT_EQ(r.summary["counts"]["photos"], 2);
+  EXPECT_EQ(r.summary["counts"]["legs"], 0);
+  EXPECT_EQ(r.summary["flight"]["energy_j"].get<double>(), 0.0);
+  json plan = json::parse(ReadText(root / "out" / "mission.plan"));
+  size_t shots = 0;
+  for (const json& it : plan["mission"]["items"]) shots += it["command"] == 2000;
+  EXPECT_EQ(shots, 2u);
+  std::string html = ReadText(root / "out" / "report.html");
+  EXPECT_NE(html.find("recorded no generations"), std::string::npos);
+  EXPECT_NE(html.find("no legs"), std::string::npos);
+  fs::remove_all(root);
+}

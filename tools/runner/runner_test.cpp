@@ -397,7 +397,9 @@ TEST_F(RunnerTest, SlurmScriptWritesOneJobPerStaleStageWithAfterokDependencies) 
 class DemoTest : public ::testing::Test {};
 
 TEST_F(DemoTest, RealStagesRerunOnlyWhatChanged) {
-  fs::path bin = VIEWTOUR_BIN_DIR;
+  // The stages next to viewtour, or where VIEWTOUR_STAGES_DIR says (the runner reads it too).
+  const char* env = std::getenv("VIEWTOUR_STAGES_DIR");
+  fs::path bin = env && *env ? fs::path(env) : fs::path(VIEWTOUR_BIN_DIR);
   for (const char* s : kStages) {
     if (!fs::exists(bin / (std::string("viewtour-") + s))) {
       GTEST_SKIP() << "viewtour-" << s << " is not built";

@@ -98,6 +98,7 @@ MipResult ComputeLowerBound(const Instance& instance, const MipOptions& options)
     CbcModel cbc(lp);
     cbc.setLogLevel(options.verbose ? 1 : 0);
     cbc.messageHandler()->setLogLevel(options.verbose ? 1 : 0);
+    cbc.setUseElapsedTime(true);
     cbc.setMaximumSeconds(left_s);
     cbc.setMaximumNodes(0);
     cbc.setRandomSeed(static_cast<int>(options.seed % 2147483647u));

@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <ctime>
 #include <memory>
 #include <string>
 #include <vector>
@@ -25,6 +26,7 @@
 #include <CglProbing.hpp>
 #include <CglZeroHalf.hpp>
 #include <CoinMessageHandler.hpp>
+#include <CoinMpsIO.hpp>
 #include <OsiAuxInfo.hpp>
 #include <OsiClpSolverInterface.hpp>
 #include <OsiRowCut.hpp>
@@ -135,13 +137,16 @@ void WriteModelMps(const ExactModel& model, const std::string& path) {
     for (uint32_t a = 0; a < model.num_arcs(); ++a) col_names.push_back("f_" + std::to_string(a));
   col_names.push_back("objective_constant");
   for (int r = 0; r < solver.getNumRows(); ++r) row_names.push_back("r" + std::to_string(r));
-  std::vector<const char*> cn, rn;
-  for (auto& s : col_names) cn.push_back(s.c_str());
-  for (auto& s : row_names) rn.push_back(s.c_str());
-  // CoinMpsIO compresses names it does not recognize as MPS: keep the .mps ending.
-  const std::string tmp = path + ".part.mps";
-  if (solver.writeMpsNative(tmp.c_str(), rn.data(), cn.data(), 1, 2, 1.0) != 0 ||
-      std::rename(tmp.c_str(), path.c_str()) != 0) {
+  std::vector<char> integrality(solver.getNumCols(), 0);
+  for (int c = 0; c < solver.getNumCols(); ++c) integrality[c] = solver.isInteger(c) ? 1 : 0;
+  CoinMpsIO writer;
+  writer.setMpsData(*solver.getMatrixByCol(), solver.getInfinity(), solver.getColLower(),
+                    solver.getColUpper(), solver.getObjCoefficients(), integrality.data(),
+                    solver.getRowLower(), solver.getRowUpper(), col_names, row_names);
+  writer.setProblemName("viewtour");
+  // OSI's own writer always gzips; CoinMpsIO with compression 0 writes plain MPS.
+  const std::string tmp = path + ".part";
+  if (writer.writeMps(tmp.c_str(), 0, 1, 2) != 0 || std::rename(tmp.c_str(), path.c_str()) != 0) {
     std::remove(tmp.c_str());
     throw Error(path + ": cannot write the MPS model");
   }
@@ -151,6 +156,7 @@ void WriteModelMps(const ExactModel& model, const std::string& path) {
 
 MipResult SolveMip(const Instance& instance, const MipOptions& options) {
   const auto t0 = std::chrono::steady_clock::now();
+  const std::clock_t cpu0 = std::clock();
   MipResult result;
   mip::ModelOptions model_options;
   model_options.reduce = options.reduce;
@@ -205,6 +211,7 @@ MipResult SolveMip(const Instance& instance, const MipOptions& options) {
   CbcModel cbc(solver);
   cbc.setLogLevel(options.verbose ? 1 : 0);
   cbc.messageHandler()->setLogLevel(options.verbose ? 1 : 0);
+  cbc.setUseElapsedTime(true);  // the limit is wall-clock, as the option says
   cbc.setMaximumSeconds(std::max(0.0, options.time_limit_s - Seconds(t0)));
   cbc.setRandomSeed(static_cast<int>(options.seed % 2147483647u));
   // CBC's threaded search does not promise the same tree for every thread count; viewtour's
@@ -307,6 +314,7 @@ MipResult SolveMip(const Instance& instance, const MipOptions& options) {
   result.model_stats["subtour_separations"] = counter->calls.load();
   result.model_stats["subtour_cuts"] = counter->cuts.load();
   result.model_stats["summary"] = ModelSummary(model);
+  result.model_stats["cpu_seconds"] = static_cast<double>(std::clock() - cpu0) / CLOCKS_PER_SEC;
   result.seconds = Seconds(t0);
   return result;
 }
@@ -318,8 +326,22 @@ std::string MipStatusLine(const MipResult& result) {
                 result.status.c_str(), result.objective, result.bound, 100 * result.gap,
                 result.nodes, result.seconds);
   std::string line = buffer;
-  if (result.model_stats.contains("summary"))
-    line += " model=\"" + result.model_stats["summary"].get<std::string>() + "\"";
+  const nlohmann::json& st = result.model_stats;
+  auto figure = [&](const char* group, const char* key) -> std::string {
+    if (!st.contains(group) || !st[group].contains(key)) return "?";
+    return st[group][key].dump();
+  };
+  if (st.contains("before") && st.contains("after")) {
+    line += " viewpoints=" + figure("after", "vertices") + "/" + figure("before", "viewpoints") +
+            " poses=" + figure("after", "poses") + "/" + figure("before", "poses") +
+            " coverage_vars=" + figure("after", "coverage_classes") + "/" + figure("before", "coverable_pairs") +
+            " arcs=" + figure("after", "arcs") + "/" + figure("before", "arcs");
+  }
+  if (st.contains("subtour_cuts")) line += " subtour_cuts=" + st["subtour_cuts"].dump();
+  if (st.contains("cpu_seconds")) {
+    std::snprintf(buffer, sizeof buffer, " cpu_seconds=%.2f", st["cpu_seconds"].get<double>());
+    line += buffer;
+  }
   return line;
 }
 

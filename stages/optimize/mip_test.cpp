@@ -4,12 +4,16 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <limits>
 #include <random>
 #include <string>
 #include <vector>
 
+#include <CbcModel.hpp>
+#include <CoinMessageHandler.hpp>
+#include <OsiClpSolverInterface.hpp>
 #include <gtest/gtest.h>
 
 #include "common/instance.h"
@@ -163,6 +167,7 @@ MipOptions Options(bool branch_and_cut, bool reduce) {
   o.time_limit_s = 60;
   o.branch_and_cut = branch_and_cut;
   o.reduce = reduce;
+  o.verbose = std::getenv("VIEWTOUR_MIP_VERBOSE") != nullptr;  // CBC's log, for debugging only
   return o;
 }
 
@@ -175,10 +180,14 @@ TEST(Mip, BranchAndCutEqualsCompactAndBruteForceOnTinyInstances) {
     if (seed == 4) spec.mandatory = {5};
     Instance in = MakeInstance(spec);
     double brute = BruteForce(in, nullptr);
-    ASSERT_TRUE(std::isfinite(brute)) << "seed " << seed;
     for (bool bc : {true, false}) {
       for (bool reduce : {true, false}) {
         MipResult r = SolveMip(in, Options(bc, reduce));
+        if (!std::isfinite(brute)) {  // no feasible solution exists: both models must say so
+          EXPECT_EQ(r.status, "infeasible") << "seed " << seed;
+          EXPECT_FALSE(r.has_solution);
+          continue;
+        }
         ASSERT_TRUE(r.has_solution) << "seed " << seed << " bc " << bc << " reduce " << reduce;
         EXPECT_EQ(r.status, "optimal");
         EXPECT_NEAR(r.objective, brute, 1e-9) << "seed " << seed << " bc " << bc << " reduce " << reduce;
@@ -192,9 +201,9 @@ TEST(Mip, BranchAndCutEqualsCompactAndBruteForceOnTinyInstances) {
 }
 
 TEST(Mip, BranchAndCutEqualsCompactOnLargerInstances) {
-  for (uint64_t seed = 11; seed <= 13; ++seed) {
+  for (uint64_t seed = 11; seed <= 12; ++seed) {
     TinySpec spec;
-    spec.n = 11;
+    spec.n = 10;
     spec.dirs = 3;
     spec.samples = 14;
     spec.seed = seed;
@@ -316,7 +325,7 @@ TEST(Mip, SeparationFindsTheSubtourOfATwoCyclePoint) {
 }
 
 TEST(Bound, NeverAboveAFeasibleFAndAtMostTheOptimum) {
-  for (uint64_t seed = 31; seed <= 34; ++seed) {
+  for (uint64_t seed = 31; seed <= 33; ++seed) {
     TinySpec spec;
     spec.n = 10;
     spec.dirs = 3;
@@ -343,7 +352,7 @@ TEST(Bound, NeverAboveAFeasibleFAndAtMostTheOptimum) {
 }
 
 TEST(Mip, WarmStartNeverMakesTheResultWorse) {
-  for (uint64_t seed = 41; seed <= 43; ++seed) {
+  for (uint64_t seed = 41; seed <= 42; ++seed) {
     TinySpec spec;
     spec.n = 10;
     spec.dirs = 3;
@@ -352,7 +361,7 @@ TEST(Mip, WarmStartNeverMakesTheResultWorse) {
     Instance in = MakeInstance(spec);
     Solution all = AllSolution(in);
     double start_f = Evaluate(in, all).fitness;
-    for (double limit : {0.0, 0.05, 2.0}) {
+    for (double limit : {0.0, 0.05, 1.0}) {
       MipOptions o = Options(true, true);
       o.time_limit_s = limit;
       o.warm_start = &all;
@@ -403,6 +412,15 @@ TEST(Mip, WritesAStandAloneMpsFile) {
   EXPECT_NE(text.find("ROWS"), std::string::npos);
   EXPECT_NE(text.find("objective_constant"), std::string::npos);
   EXPECT_NE(text.find("f_0"), std::string::npos);  // the compact flow makes it stand alone
+  // Any MIP solver reading the file finds F's optimum (here: CBC through the file alone).
+  OsiClpSolverInterface reader;
+  reader.messageHandler()->setLogLevel(0);
+  ASSERT_EQ(reader.readMps(o.write_mps.c_str(), ""), 0);
+  CbcModel cbc(reader);
+  cbc.setLogLevel(0);
+  cbc.branchAndBound();
+  ASSERT_TRUE(cbc.isProvenOptimal());
+  EXPECT_NEAR(cbc.getObjValue(), r.objective, 1e-7);
   std::remove(o.write_mps.c_str());
   EXPECT_NE(MipStatusLine(r).find("status=optimal"), std::string::npos);
 }

@@ -257,9 +257,10 @@ ExportResult RunExport(const ExportOptions& opt, const ExportInputs& in,
                         0.0, 1e6, &hit)) {
       ground_z = start[2] - hit.t;
     } else {
-      ground_z = *std::min_element(surface.vertices.begin() + 2, surface.vertices.end());
-      for (size_t i = 2; i < surface.vertices.size(); i += 3) ground_z = std::min(ground_z, surface.vertices[i]);
-      ground_z = std::min(ground_z, start[2]);
+      // Nothing below the start: the lowest point of the mesh is the ground.
+      for (size_t i = 2; i < surface.vertices.size(); i += 3) {
+        ground_z = std::min(ground_z, surface.vertices[i]);
+      }
     }
   }
   flight.takeoff = {start[0], start[1], ground_z};

@@ -86,7 +86,8 @@ void AddQuad(SurfaceData& s, std::array<double, 3> a, std::array<double, 3> b,
 // that mesh's centre above its highest point instead of around the synthetic block.
 Scene MakeScene(const fs::path& dir, const std::string& crs, std::array<double, 3> origin,
                 int ring = 120, const std::string& tag = "",
-                const std::string& existing_surface = "") {
+                const std::string& existing_surface = "",
+                std::array<double, 3> start = {-60, -60, 2}) {
   Scene sc;
   sc.dir = dir;
   fs::create_directories(dir);
@@ -139,7 +140,7 @@ Scene MakeScene(const fs::path& dir, const std::string& crs, std::array<double, 
 
   // Viewpoints: start + ring; directions: 3 pitches x 8 yaws.
   ViewpointsData& v = sc.v;
-  v.positions = {-60, -60, 2};
+  v.positions = {start[0], start[1], start[2]};
   for (int i = 0; i < ring; ++i) {
     double a = 2 * kPi * i / ring;
     v.positions.insert(v.positions.end(), {40 * std::cos(a), 40 * std::sin(a), 18 + (i % 5)});
@@ -1065,5 +1066,18 @@ TEST(ExportEdgeCases, TourOfTheStartAlone) {
   std::string html = ReadText(root / "out" / "report.html");
   EXPECT_NE(html.find("recorded no generations"), std::string::npos);
   EXPECT_NE(html.find("no legs"), std::string::npos);
+  fs::remove_all(root);
+}
+
+TEST(ExportEdgeCases, StartOutsideTheMeshTakesOffAtItsLowestPoint) {
+  fs::path root = fs::temp_directory_path() / ("viewtour_export_off_" + std::to_string(getpid()));
+  fs::remove_all(root);
+  Scene sc = MakeScene(root, "EPSG:7415", kDenHaagOrigin, 12, "", "", {-150, -150, 7});
+  ExportOptions opt;
+  opt.formats = ParseFormats("csv");
+  auto r = RunExport(opt, Inputs(sc, root / "out"));
+  EXPECT_NEAR(r.summary["georef"]["takeoff_local"][2].get<double>(), 0.0, 1e-9);
+  auto lines = Lines(ReadText(root / "out" / "plan.csv"));
+  EXPECT_EQ(Split(lines[1], ',')[8], "7.000");  // the start's height above takeoff
   fs::remove_all(root);
 }

@@ -352,8 +352,8 @@ GraphData RunGraph(const GraphOptions& options, const SurfaceData& surface,
   SegmentClearance scene(surface.vertices, surface.faces);
 
   // A viewpoint closer to the mesh than the clearance (a takeoff point near the ground, a
-  // user's mandatory point) could have no edge at all: its edges need keep only 0.9 x its own
-  // distance to the mesh.
+  // user's mandatory point) could have no edge at all: within kTightZone x clearance of it, its
+  // edges need keep only 0.9 x its own distance to the mesh; farther on, the full clearance.
   std::vector<double> required(n, options.clearance);
   if (options.clearance > 0) {
     tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 256),
@@ -368,11 +368,25 @@ GraphData RunGraph(const GraphOptions& options, const SurfaceData& surface,
   for (size_t i = 0; i < n; ++i) tight += required[i] < options.clearance;
   if (tight > 0) {
     spdlog::warn(
-        "{} viewpoint(s) lie closer than the clearance {:.2f} m to the mesh{}; their "
-        "edges keep 0.9 x their own distance",
+        "{} viewpoint(s) lie closer than the clearance {:.2f} m to the mesh{}; near them "
+        "their edges keep 0.9 x their own distance",
         tight, options.clearance, required[0] < options.clearance ? " (the start too)" : "");
   }
-  auto pair_clearance = [&](size_t i, size_t j) { return std::min(required[i], required[j]); };
+  const double zone_m = kTightZone * options.clearance;
+  auto clear_pair = [&](size_t i, size_t j) {
+    Vec3 a = P(i), b = P(j);
+    bool tight_a = required[i] < options.clearance, tight_b = required[j] < options.clearance;
+    if (!tight_a && !tight_b) return scene.Clear(a, b, options.clearance);
+    // Fractions of the segment in a's and b's zones (split at the middle when both are tight).
+    double z = zone_m / std::max((b - a).norm(), 1e-12);
+    double cap = tight_a && tight_b ? 0.5 : 1.0;
+    double fa = tight_a ? std::min(cap, z) : 0.0, fb = tight_b ? std::min(cap, z) : 0.0;
+    Vec3 pa = a + (b - a) * fa, pb = b + (a - b) * fb;
+    if (fa > 0 && !scene.Clear(a, pa, required[i])) return false;
+    if (fb > 0 && !scene.Clear(pb, b, required[j])) return false;
+    if (fa + fb < 1 && !scene.Clear(pa, pb, options.clearance)) return false;
+    return true;
+  };
 
   // 1. Adjacency: every unordered pair within r_a tested once, both directions kept.
   auto t_adj = std::chrono::steady_clock::now();
@@ -392,7 +406,7 @@ GraphData RunGraph(const GraphOptions& options, const SurfaceData& surface,
                           std::sort(candidates.begin(), candidates.end());
                           tested[i] = candidates.size();
                           for (uint32_t j : candidates) {
-                            if (scene.Clear(P(i), P(j), pair_clearance(i, j))) up[i].push_back(j);
+                            if (clear_pair(i, j)) up[i].push_back(j);
                           }
                           progress.Add();
                         }
@@ -430,7 +444,7 @@ GraphData RunGraph(const GraphOptions& options, const SurfaceData& surface,
       tbb::parallel_for(size_t(b0), b1, [&](size_t k) {
         uint32_t j = order[k];
         bool known = std::binary_search(adj[0].begin(), adj[0].end(), j);
-        clear[k - b0] = known || scene.Clear(P(0), P(j), pair_clearance(0, j));
+        clear[k - b0] = known || clear_pair(0, j);
       });
       for (size_t k = b0; k < b1 && linked.size() < size_t(options.start_links); ++k) {
         if (clear[k - b0]) linked.push_back(order[k]);

@@ -36,6 +36,9 @@ struct GraphOptions {
 };
 
 constexpr double kAutoAdjacencyFactor = 2.5;
+// Near a viewpoint closer to the mesh than the clearance (within this factor x the clearance
+// along the segment), its edges keep only 0.9 x its own distance to the mesh.
+constexpr double kTightZone = 2.0;
 
 // Declares every option of the stage (with its defaults) in `options`.
 void DeclareGraphOptions(Options& options);

@@ -219,6 +219,27 @@ TEST(RunGraph, StartLinksToNearestCollisionFreeViewpoints) {
   EXPECT_EQ(g.stats.at("start_links"), 2);
 }
 
+TEST(RunGraph, StartCloserToTheGroundThanTheClearanceStillGetsEdges) {
+  Mesh m;
+  m.AddQuad(Vec3(-100, -100, 0), Vec3(100, -100, 0), Vec3(100, 100, 0), Vec3(-100, 100, 0));
+  // The start 1 m over the ground: with the 3 m clearance it would have no edge at all. Within
+  // 2 x 3 m of it its edges keep 0.9 m, farther on 3 m: climbing away is allowed, skimming the
+  // ground to viewpoint 3 (itself 1.5 m up) is not.
+  ViewpointsData v = MakeViewpoints({{0, 0, 1}, {10, 0, 10}, {0, 10, 10}, {-20, 0, 1.5}});
+  GraphOptions o = StrictOptions(21, 3.0);
+  GraphData g = RunGraph(o, m.surface, v);
+  EXPECT_GE(FindEdge(g, 0, 1), 0);
+  EXPECT_GE(FindEdge(g, 1, 0), 0);
+  EXPECT_GE(FindEdge(g, 0, 2), 0);
+  EXPECT_EQ(g.stats.at("tight_viewpoints"), 2);
+  EXPECT_EQ(g.kept, (std::vector<uint8_t>{1, 1, 1, 0}));
+  // With a clearance of 0.8 m nobody is tight, and the low pass is fine.
+  o.clearance = 0.8;
+  GraphData low = RunGraph(o, m.surface, v);
+  EXPECT_GE(FindEdge(low, 0, 3), 0);
+  EXPECT_EQ(low.stats.at("tight_viewpoints"), 0);
+}
+
 // --- closure ----------------------------------------------------------------------------------
 
 // The wall at x = 0 between A (0) and B (1); the way round: A - C - D - B.

@@ -1081,3 +1081,17 @@ TEST(ExportEdgeCases, StartOutsideTheMeshTakesOffAtItsLowestPoint) {
   EXPECT_EQ(Split(lines[1], ',')[8], "7.000");  // the start's height above takeoff
   fs::remove_all(root);
 }
+
+TEST(GeoReference, RefusesUnknownAndGeographicCrs) {
+  try {
+    GeoReference::FromCrs("EPSG:4326", {0, 0, 0}, "surface.h5");
+    FAIL() << "expected an error";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("not a projected CRS"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(GeoReference::FromCrs("not a crs", {0, 0, 0}, "surface.h5"), InputError);
+  // Projected CRSs of the shared datasets are accepted: UTM 32N, Swiss LV95, RD New.
+  for (const char* crs : {"EPSG:32632", "EPSG:2056", "EPSG:28992"}) {
+    EXPECT_NO_THROW(GeoReference::FromCrs(crs, {500000, 1200000, 0}, "surface.h5")) << crs;
+  }
+}

@@ -187,8 +187,14 @@ ExportResult RunExport(const ExportOptions& opt, const ExportInputs& in,
     ArtifactReader graph_reader(in.graph, "graph", kSchemaMajor);
     CheckDerivedFrom(graph_reader, "viewpoints", in.viewpoints);
     ArtifactReader sol_reader(in.solution, "solution", kSchemaMajor);
-    CheckDerivedFrom(sol_reader, "viewpoints", in.viewpoints);
-    CheckDerivedFrom(sol_reader, "graph", in.graph);
+    try {
+      CheckDerivedFrom(sol_reader, "viewpoints", in.viewpoints);
+      CheckDerivedFrom(sol_reader, "graph", in.graph);
+    } catch (const InputError& e) {
+      throw InputError(std::string(e.what()) +
+                       ": the solution belongs to another instance, expected one optimised from "
+                       "these viewpoints.h5 and graph.h5");
+    }
     if (!in.visibility.empty()) {
       ArtifactReader vis_reader(in.visibility, "visibility", kSchemaMajor);
       CheckDerivedFrom(vis_reader, "viewpoints", in.viewpoints);

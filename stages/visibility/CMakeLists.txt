@@ -1,6 +1,6 @@
 # Stage visibility (SPEC §2.3, §3): viewtour-visibility, its library, tests and the benchmark.
 file(GLOB lib_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
-list(FILTER lib_sources EXCLUDE REGEX "(_test|main|bench_visibility)\\.cpp$")
+list(FILTER lib_sources EXCLUDE REGEX "(_test|main|bench_visibility|quality_report)\\.cpp$")
 add_library(viewtour_visibility_lib STATIC ${lib_sources})
 target_link_libraries(viewtour_visibility_lib PUBLIC viewtour_common)
 
@@ -10,6 +10,10 @@ target_link_libraries(viewtour-visibility PRIVATE viewtour_visibility_lib)
 # tools/bench-visibility runs this: raw Embree occlusion throughput vs the stage's.
 add_executable(bench-visibility bench_visibility.cpp)
 target_link_libraries(bench-visibility PRIVATE viewtour_visibility_lib embree)
+
+# tools/quality-coverage runs this: constrained share of all and of the open non-ground samples.
+add_executable(quality-report quality_report.cpp)
+target_link_libraries(quality-report PRIVATE viewtour_common)
 
 add_executable(visibility_test visibility_test.cpp)
 target_link_libraries(visibility_test PRIVATE viewtour_visibility_lib GTest::gtest_main)

@@ -116,6 +116,7 @@ void CleanMesh(MeshSoup* mesh, double merge_tolerance_m, std::map<std::string, d
   s["vertices_in"] = static_cast<double>(n_in);
   s["faces_in"] = static_cast<double>(f_in);
   if (mesh->face_ground.size() != f_in) mesh->face_ground.assign(f_in, 0);
+  if (mesh->face_part.size() != f_in) mesh->face_part.assign(f_in, 0);
 
   // 1. Weld.
   std::vector<uint32_t> weld;
@@ -125,6 +126,7 @@ void CleanMesh(MeshSoup* mesh, double merge_tolerance_m, std::map<std::string, d
   // 2 + 3. Degenerate and duplicate faces.
   std::vector<std::array<uint32_t, 3>> tris;
   std::vector<uint8_t> ground;
+  std::vector<uint32_t> part;
   tris.reserve(f_in);
   size_t degenerate = 0, duplicate = 0;
   std::unordered_map<uint64_t, std::vector<uint32_t>> seen;  // sorted-triple hash -> kept faces
@@ -160,6 +162,7 @@ void CleanMesh(MeshSoup* mesh, double merge_tolerance_m, std::map<std::string, d
     bucket.push_back(static_cast<uint32_t>(tris.size()));
     tris.push_back(t);
     ground.push_back(mesh->face_ground[f]);
+    part.push_back(mesh->face_part[f]);
   }
   s["degenerate_faces_removed"] = static_cast<double>(degenerate);
   s["duplicate_faces_removed"] = static_cast<double>(duplicate);
@@ -289,6 +292,19 @@ void CleanMesh(MeshSoup* mesh, double merge_tolerance_m, std::map<std::string, d
     double len = std::sqrt(m[0] * m[0] + m[1] * m[1] + m[2] * m[2]) + 1e-12;
     c.outward += (cross[f][0] * m[0] + cross[f][1] * m[1] + cross[f][2] * m[2]) / len;
   }
+  // Winding convention of each source part, voted by the area of its closed components whose
+  // source winding had positive (outward) or negative (inside-out) volume.
+  std::vector<uint32_t> comp_part(nc, 0);
+  for (size_t f = nf; f-- > 0;) comp_part[face_comp[f]] = part[f];
+  std::unordered_map<uint32_t, double> part_vote;
+  for (size_t i = 0; i < nc; ++i) {
+    const Comp& c = comps[i];
+    if (c.open_edges != 0 || !(c.agree >= 0.75 * c.area || c.agree <= 0.25 * c.area)) continue;
+    bool source_outward = (c.volume6 > 0) == (c.agree >= 0.75 * c.area);
+    part_vote[comp_part[i]] += source_outward ? c.area : -c.area;
+  }
+  size_t inverted_parts = 0;
+  for (const auto& [p, vote] : part_vote) inverted_parts += vote < 0;
   std::vector<uint8_t> flip_comp(nc, 0);
   size_t closed = 0, by_volume = 0, by_source = 0, by_guess = 0;
   for (size_t i = 0; i < nc; ++i) {
@@ -299,7 +315,9 @@ void CleanMesh(MeshSoup* mesh, double merge_tolerance_m, std::map<std::string, d
       flip_comp[i] = c.volume6 < 0;
     } else if (c.agree >= 0.75 * c.area || c.agree <= 0.25 * c.area) {
       ++by_source;
-      flip_comp[i] = c.agree <= 0.25 * c.area;
+      auto vote = part_vote.find(comp_part[i]);
+      bool inverted = vote != part_vote.end() && vote->second < 0;
+      flip_comp[i] = (c.agree <= 0.25 * c.area) != inverted;
     } else {
       ++by_guess;
       if (c.abs_nz > 0.7 * c.area) flip_comp[i] = c.nz < 0;  // terrain, roofs: face up
@@ -310,6 +328,7 @@ void CleanMesh(MeshSoup* mesh, double merge_tolerance_m, std::map<std::string, d
   s["closed_components"] = static_cast<double>(closed);
   s["components_oriented_by_source"] = static_cast<double>(by_source);
   s["components_oriented_by_guess"] = static_cast<double>(by_guess);
+  s["parts_wound_inside_out"] = static_cast<double>(inverted_parts);
 
   size_t reoriented = 0;
   mesh->vertices.resize(points.size() * 3);
@@ -323,6 +342,7 @@ void CleanMesh(MeshSoup* mesh, double merge_tolerance_m, std::map<std::string, d
     for (int k = 0; k < 3; ++k) mesh->faces[3 * f + k] = static_cast<uint32_t>(p[k]);
   }
   mesh->face_ground = std::move(ground);
+  mesh->face_part = std::move(part);
   s["faces_reoriented"] = static_cast<double>(reoriented);
   s["vertices"] = static_cast<double>(mesh->num_vertices());
   s["faces"] = static_cast<double>(nf);

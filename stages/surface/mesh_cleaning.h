@@ -15,8 +15,10 @@ namespace viewtour {
 //  4. drops vertices no face uses,
 //  5. orients each connected component consistently (CGAL orient_polygon_soup; points on
 //     non-manifold edges/vertices may be duplicated), then outward: closed components by the
-//     sign of their volume, open ones by keeping the source winding when at least 75% of
-//     their area agrees on it, else by a geometric guess (mostly horizontal parts face up,
+//     sign of their volume; open ones by the source winding when at least 75% of their area
+//     agrees on it — read through the convention of their source part (face_part): a part
+//     whose closed components mostly had negative volume in the source winding is taken as
+//     wound inside out — else by a geometric guess (mostly horizontal components face up,
 //     others face away from their centroid).
 // Open and non-manifold meshes are accepted. Figures go to `stats` (open_edges,
 // non_manifold_edges, duplicate_vertices_merged, degenerate_faces_removed, ...).

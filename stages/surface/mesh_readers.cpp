@@ -100,6 +100,7 @@ struct AssimpWalker {
         if (flip) std::swap(b, c);
         mesh->faces.insert(mesh->faces.end(), {a, b, c});
         mesh->face_ground.push_back(ground);
+        mesh->face_part.push_back(static_cast<uint32_t>(meshes - 1));
       }
     }
     for (unsigned c = 0; c < node->mNumChildren; ++c) Walk(node->mChildren[c], world, ground_node);

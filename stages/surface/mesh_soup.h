@@ -16,6 +16,7 @@ struct MeshSoup {
                                       // node transforms and units
   std::vector<uint32_t> faces;        // F by 3, counter-clockwise seen from outside when known
   std::vector<uint8_t> face_ground;   // F, 1 = ground / terrain face
+  std::vector<uint32_t> face_part;    // F, source part (assimp mesh instance); empty = one part
   std::string crs;                    // as written in the file ("" when it names none)
   UpAxis declared_up = UpAxis::kUnknown;  // the up axis the format declares
   std::string format;                 // "cityjson", "obj", "collada", ...

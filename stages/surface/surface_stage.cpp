@@ -134,7 +134,8 @@ SurfaceData RunSurface(const SurfaceOptions& opt, const std::string& mesh_path) 
       lo[a] = std::min(lo[a], mesh.vertices[3 * i + a]);
       hi[a] = std::max(hi[a], mesh.vertices[3 * i + a]);
     }
-  for (int a = 0; a < 3; ++a) out.origin[a] = std::floor(lo[a] / kOriginStepM) * kOriginStepM;
+  // (1e-9: a minimum of -1e-15 still gives origin 0, not -100.)
+  for (int a = 0; a < 3; ++a) out.origin[a] = std::floor(lo[a] / kOriginStepM + 1e-9) * kOriginStepM;
   for (size_t i = 0; i < mesh.num_vertices(); ++i)
     for (int a = 0; a < 3; ++a) mesh.vertices[3 * i + a] -= out.origin[a];
   for (int a = 0; a < 3; ++a) out.stats[std::string("extent_") + "xyz"[a] + "_m"] = hi[a] - lo[a];
@@ -210,6 +211,7 @@ SurfaceData RunSurface(const SurfaceOptions& opt, const std::string& mesh_path) 
   for (size_t s = 0; s < m; ++s)
     for (int k = 0; k < 3; ++k) out.normals[3 * s + k] = face_normal[3 * out.sample_face[s] + k];
   out.sample_spacing = opt.sample_spacing_m;
+  spdlog::debug("stats: {}", nlohmann::json(out.stats).dump());
   return out;
 }
 

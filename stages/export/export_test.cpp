@@ -1095,3 +1095,24 @@ TEST(GeoReference, RefusesUnknownAndGeographicCrs) {
     EXPECT_NO_THROW(GeoReference::FromCrs(crs, {500000, 1200000, 0}, "surface.h5")) << crs;
   }
 }
+
+TEST(ExportReport, ManySamplesAreBinnedOnTheMap) {
+  fs::path root = fs::temp_directory_path() / ("viewtour_export_bin_" + std::to_string(getpid()));
+  fs::remove_all(root);
+  Scene sc = MakeScene(root, "EPSG:7415", kDenHaagOrigin, 12);
+  ExportOptions opt;
+  opt.formats = ParseFormats("report");
+  opt.max_map_points = 10;  // fewer than the 340 samples
+  RunExport(opt, Inputs(sc, root / "out"));
+  std::string html = ReadText(root / "out" / "report.html");
+  size_t map = html.find("Coverage map (top-down");
+  ASSERT_NE(map, std::string::npos);
+  std::string svg = html.substr(map, html.find("</svg>", map) - map);
+  // No sample dots before the path: the only circles are the waypoint marks drawn after it.
+  EXPECT_GT(svg.find("<circle"), svg.find("<polyline"));
+  EXPECT_NE(svg.find("<rect x="), std::string::npos);
+  size_t svgs = 0;
+  for (size_t p = html.find("<svg"); p != std::string::npos; p = html.find("<svg", p + 1)) ++svgs;
+  EXPECT_EQ(svgs, 4u);
+  fs::remove_all(root);
+}

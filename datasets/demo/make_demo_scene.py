@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Writes demo_scene.obj: a 60 x 44 m ground plate with four gable-roofed buildings.
+"""Writes demo_scene.obj: a 60 x 40 m ground plate with four gable-roofed buildings.
 
 Z up, metres, faces counter-clockwise seen from outside (outward normals). The ground is the
 object "ground" (viewtour-surface tags meshes named ground/terrain as ground); every building is
@@ -10,7 +10,7 @@ import math
 import os
 import sys
 
-GROUND = (60.0, 44.0, 5.0)  # size x, size y, grid step (m)
+GROUND = (60.0, 40.0, 5.0)  # size x, size y, grid step (m)
 # (centre x, centre y, width along the ridge, depth, wall height, ridge height, rotation deg)
 BUILDINGS = [
     (14.3, 12.1, 14.0, 9.0, 6.0, 9.5, 0.0),

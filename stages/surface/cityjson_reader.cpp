@@ -205,7 +205,9 @@ class CityJsonReader {
         b[0].get<long long>() < 0 || b[0].get<size_t>() >= num_file_vertices_) {
       Bad(where, "reference point is not a valid vertex index");
     }
-    const double* ref = &mesh_.vertices[3 * b[0].get<size_t>()];
+    const size_t ref_index = b[0].get<size_t>() + index_offset_;
+    const double ref[3] = {mesh_.vertices[3 * ref_index], mesh_.vertices[3 * ref_index + 1],
+                           mesh_.vertices[3 * ref_index + 2]};
     std::vector<double> m(16, 0);
     m[0] = m[5] = m[10] = m[15] = 1;
     const json& tm = g.value("transformationMatrix", json());

@@ -108,15 +108,33 @@ TEST(Viewpoints, CandidatesRespectClearanceAltitudeAndSpacing) {
     EXPECT_FALSE(scene.Inside(p)) << k;
     EXPECT_GE(p.z(), 5.0 - 1e-9);
     EXPECT_LE(p.z(), 120.0 + 1e-9);
+    // Thinned candidates keep the spacing; repair viewpoints (appended last) keep a quarter of it.
+    size_t thinned_end = v.num_viewpoints() - size_t(v.stats.at("repair_viewpoints"));
     for (size_t j = 1; j < k; ++j) {
       Eigen::Vector3d q(v.positions[3 * j], v.positions[3 * j + 1], v.positions[3 * j + 2]);
-      EXPECT_GE((p - q).norm(), o.viewpoint_spacing - 1e-9);
+      EXPECT_GE((p - q).norm(), (k < thinned_end ? 1.0 : 0.25) * o.viewpoint_spacing - 1e-9);
     }
   }
   // The start: near the scene's (x min, y min) corner, takeoff_height above the ground.
   EXPECT_LT(v.positions[0], -100);
   EXPECT_LT(v.positions[1], -100);
   EXPECT_NEAR(v.positions[2], 10, 1e-9);
+}
+
+TEST(Viewpoints, CoverageRepairAddsViewpointsForAHiddenCourtyard) {
+  // A courtyard 16 m wide between two tall blocks: the standoff along the normals is cut short.
+  SurfaceData s = BoxScene();
+  AddBox(s, {-10, 18, 0}, {10, 30, 40}, 2.0);
+  ViewpointsOptions o;
+  o.coverage_repair = 0;
+  ViewpointsData plain = RunViewpoints(o, s);
+  o.coverage_repair = 2;
+  ViewpointsData repaired = RunViewpoints(o, s);
+  EXPECT_EQ(plain.stats.at("repair_viewpoints"), 0);
+  EXPECT_LE(repaired.stats.at("under_observed_after_repair"), repaired.stats.at("under_observed_before_repair"));
+  EXPECT_EQ(repaired.num_viewpoints(), plain.num_viewpoints() + size_t(repaired.stats.at("repair_viewpoints")));
+  // The thinned part is the same; repair only appends.
+  EXPECT_TRUE(std::equal(plain.positions.begin(), plain.positions.end(), repaired.positions.begin()));
 }
 
 TEST(Viewpoints, DeterministicForAnyThreadCount) {

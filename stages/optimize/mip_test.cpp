@@ -427,3 +427,26 @@ TEST(Mip, WritesAStandAloneMpsFile) {
 
 }  // namespace
 }  // namespace viewtour
+
+namespace viewtour {
+namespace {
+
+TEST(Mip, SameSeedSameSolutionForAnyThreads) {
+  TinySpec spec;
+  spec.n = 9;
+  spec.dirs = 3;
+  spec.samples = 10;
+  spec.seed = 51;
+  Instance in = MakeInstance(spec);
+  MipOptions o = Options(true, true);
+  MipResult a = SolveMip(in, o);
+  o.threads = 2;
+  MipResult b = SolveMip(in, o);
+  ASSERT_TRUE(a.has_solution && b.has_solution);
+  EXPECT_EQ(a.solution.tour, b.solution.tour);
+  EXPECT_EQ(a.solution.photos, b.solution.photos);
+  EXPECT_EQ(a.nodes, b.nodes);
+}
+
+}  // namespace
+}  // namespace viewtour

@@ -96,7 +96,7 @@ StageState Engine::State(const Dataset& d, const std::string& stage) {
     StageState up = State(d, in.producer);
     if (!up.entry_ok) {
       s.key_known = false;
-      s.unknown_reason = "upstream " + in.producer + " is not built";
+      s.unknown_reason = "upstream " + in.producer + " is not up to date";
       break;
     }
     inputs[in.role] = up.output_sha256;

@@ -161,8 +161,9 @@ std::vector<std::string> SelectedDatasets(const Pipeline& p, const Args& a) {
   return out;
 }
 
-void CheckValid(const Pipeline& p, Catalog& catalog, const std::vector<std::string>& stages) {
-  std::vector<std::string> errors = Validate(p, catalog, stages);
+void CheckValid(const Pipeline& p, Catalog& catalog, const std::vector<std::string>& stages,
+                bool check_meshes = true) {
+  std::vector<std::string> errors = Validate(p, catalog, stages, check_meshes);
   if (errors.empty()) return;
   std::string all;
   for (const auto& e : errors) all += (all.empty() ? "" : "\n") + e;
@@ -413,7 +414,10 @@ int Main(int argc, char** argv) {
   Args a = ParseArgs(argc, argv);
   Pipeline p = LoadPipeline(a.pipeline, a.sets);
   if (!a.executor.empty()) p.executor = a.executor;
-  Catalog catalog(StagesDir(p, a));
+  // validate leaves the workdir alone; the other commands remember --describe answers.
+  Catalog catalog(StagesDir(p, a), a.command == "validate" ? std::string()
+                                   : (fs::path(p.workdir) / "cache" / "describe-memo.json").string());
+  catalog.Preload(StageOrder());
   std::vector<std::string> stages = PlanStages(catalog, a.until);
   if (a.command == "exec-stage") {
     Engine engine(p, catalog, stages);
@@ -428,7 +432,7 @@ int Main(int argc, char** argv) {
                 catalog.stages_dir().c_str());
     return kExitOk;
   }
-  CheckValid(p, catalog, stages);
+  CheckValid(p, catalog, stages, /*check_meshes=*/false);
   Engine engine(p, catalog, stages);
   if (a.command == "status") return Status(engine, datasets);
   if (a.command == "clean") return Clean(engine, a.dry_run);

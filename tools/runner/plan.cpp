@@ -4,10 +4,13 @@
 #include <cmath>
 #include <filesystem>
 #include <set>
+#include <thread>
 
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include "common/error.h"
+#include "tools/runner/cache.h"
 #include "tools/runner/process.h"
 
 namespace fs = std::filesystem;
@@ -22,10 +25,44 @@ bool Catalog::Available(const std::string& stage) const {
   return access(ExePath(stage).c_str(), X_OK) == 0;
 }
 
+Catalog::Catalog(std::string stages_dir, std::string memo_path)
+    : stages_dir_(std::move(stages_dir)), memo_path_(std::move(memo_path)) {
+  if (memo_path_.empty()) return;
+  nlohmann::json j = ReadJson(memo_path_);
+  if (j.is_object()) memo_ = j;
+}
+
+Catalog::~Catalog() {
+  if (memo_path_.empty() || !memo_dirty_) return;
+  try {
+    fs::create_directories(fs::path(memo_path_).parent_path());
+    WriteJsonAtomic(memo_path_, memo_);
+  } catch (const std::exception&) {
+    // only a time saver
+  }
+}
+
+void Catalog::Preload(const std::vector<std::string>& stages) {
+  std::vector<std::thread> threads;
+  for (const auto& s : stages) {
+    if (!Available(s)) continue;
+    threads.emplace_back([this, s]() {
+      try {
+        Get(s);
+      } catch (const std::exception&) {
+        // reported again by the caller's own Get()
+      }
+    });
+  }
+  for (auto& t : threads) t.join();
+}
+
 const StageDescription& Catalog::Get(const std::string& stage) {
-  std::lock_guard<std::mutex> lock(mutex_);
-  auto it = stages_.find(stage);
-  if (it != stages_.end()) return *it->second;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    auto it = stages_.find(stage);
+    if (it != stages_.end()) return *it->second;
+  }
   auto desc = std::make_unique<StageDescription>();
   desc->stage = stage;
   desc->program = "viewtour-" + stage;
@@ -34,11 +71,28 @@ const StageDescription& Catalog::Get(const std::string& stage) {
     throw Error(desc->exe + ": stage executable not found, expected it to be built (tools/build) "
                 "or stages_dir to name the folder holding viewtour-" + stage);
   }
-  ProcessResult r = RunCapture({desc->exe, "--describe"});
-  nlohmann::json d = nlohmann::json::parse(r.output, nullptr, false);
-  if (r.exit_code != 0 || d.is_discarded() || !d.is_object() || !d.contains("options")) {
-    throw Error(desc->exe + " --describe: failed (exit " + std::to_string(r.exit_code) +
-                "), expected the stage's options as JSON");
+  struct stat st {};
+  stat(desc->exe.c_str(), &st);
+  nlohmann::json stamp = {{"size", static_cast<long long>(st.st_size)},
+                          {"mtime_ns", static_cast<long long>(st.st_mtim.tv_sec) * 1000000000LL +
+                                           st.st_mtim.tv_nsec},
+                          {"inode", static_cast<long long>(st.st_ino)}};
+  nlohmann::json d;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    auto it = memo_.find(desc->exe);
+    if (it != memo_.end() && (*it)["stat"] == stamp) d = (*it)["describe"];
+  }
+  if (d.is_null()) {
+    ProcessResult r = RunCapture({desc->exe, "--describe"});
+    d = nlohmann::json::parse(r.output, nullptr, false);
+    if (r.exit_code != 0 || d.is_discarded() || !d.is_object() || !d.contains("options")) {
+      throw Error(desc->exe + " --describe: failed (exit " + std::to_string(r.exit_code) +
+                  "), expected the stage's options as JSON");
+    }
+    std::lock_guard<std::mutex> lock(mutex_);
+    memo_[desc->exe] = {{"stat", stamp}, {"describe", d}};
+    memo_dirty_ = true;
   }
   desc->describe = d;
   desc->version = d.value("version", "");
@@ -60,9 +114,10 @@ const StageDescription& Catalog::Get(const std::string& stage) {
       desc->options[name] = o;
     }
   }
-  const StageDescription& ref = *desc;
-  stages_[stage] = std::move(desc);
-  return ref;
+  std::lock_guard<std::mutex> lock(mutex_);
+  auto& slot = stages_[stage];
+  if (!slot) slot = std::move(desc);  // another thread may have described it meanwhile
+  return *slot;
 }
 
 std::vector<std::string> PlanStages(Catalog& catalog, const std::string& until) {
@@ -223,7 +278,7 @@ Invocation Resolve(const Pipeline& p, const Dataset& d, const StageDescription& 
 }
 
 std::vector<std::string> Validate(const Pipeline& p, Catalog& catalog,
-                                  const std::vector<std::string>& stages) {
+                                  const std::vector<std::string>& stages, bool check_meshes) {
   std::vector<std::string> errors;
   std::vector<const StageDescription*> descs;
   for (const auto& s : stages) {
@@ -260,7 +315,7 @@ std::vector<std::string> Validate(const Pipeline& p, Catalog& catalog,
   for (const auto& d : p.datasets) {
     check_camera(d.camera);
     std::error_code ec;
-    if (!fs::is_regular_file(d.mesh, ec)) {
+    if (check_meshes && !fs::is_regular_file(d.mesh, ec)) {
       errors.push_back(d.where + ": datasets: " + d.name + ": mesh " + d.mesh +
                        " does not exist, expected a mesh file");
     }

@@ -33,15 +33,23 @@ struct StageDescription {
 // Describes stages on demand; thread-safe.
 class Catalog {
  public:
-  explicit Catalog(std::string stages_dir) : stages_dir_(std::move(stages_dir)) {}
+  // `memo_path`: where --describe answers are remembered by the executable's size, mtime and
+  // inode (a rebuilt stage is described again); empty: always ask.
+  explicit Catalog(std::string stages_dir, std::string memo_path = "");
+  ~Catalog();
   // Throws Error naming the executable when it is missing or --describe fails.
   const StageDescription& Get(const std::string& stage);
+  // Describes these stages in parallel (one process each), so later Get() calls are free.
+  void Preload(const std::vector<std::string>& stages);
   bool Available(const std::string& stage) const;
   std::string ExePath(const std::string& stage) const;
   const std::string& stages_dir() const { return stages_dir_; }
 
  private:
   std::string stages_dir_;
+  std::string memo_path_;
+  nlohmann::json memo_ = nlohmann::json::object();
+  bool memo_dirty_ = false;
   std::mutex mutex_;
   std::map<std::string, std::unique_ptr<StageDescription>> stages_;
 };
@@ -68,9 +76,10 @@ Invocation Resolve(const Pipeline& p, const Dataset& d, const StageDescription& 
 std::vector<std::string> PlanStages(Catalog& catalog, const std::string& until);
 
 // Checks the pipeline against the stages' registries; returns the error lines (empty = valid).
-// Also checks that camera keys are declared by some stage and that meshes exist.
+// Also checks that camera keys are declared by some stage and, with check_meshes, that the
+// meshes exist (a run leaves that to each dataset, so one missing mesh fails only its dataset).
 std::vector<std::string> Validate(const Pipeline& p, Catalog& catalog,
-                                  const std::vector<std::string>& stages);
+                                  const std::vector<std::string>& stages, bool check_meshes = true);
 
 // Command-line text of an option value for the stage (bool true/false, lists a,b,c, ...).
 std::string OptionText(const nlohmann::json& spec, const nlohmann::json& value);

@@ -176,7 +176,19 @@ TEST_F(RunnerTest, ThreadsAndLogLevelChangeNothing) {
 
 TEST_F(RunnerTest, StageVersionIsPartOfTheKey) {
   ASSERT_EQ(Viewtour("run").rc, 0);
-  Result r = Viewtour("run", "FAKE_STAGE_VERSION=0.2.0");
+  // A rebuilt stage with a new version (a new file, so the --describe memo asks again).
+  std::string script = Read(FAKE_STAGE_SCRIPT);
+  for (size_t at; (at = script.find("${FAKE_STAGE_VERSION:-0.1.0}")) != std::string::npos;) {
+    script.replace(at, std::string("${FAKE_STAGE_VERSION:-0.1.0}").size(), "0.2.0");
+  }
+  Write(dir_ / "fake2.sh", script);
+  fs::permissions(dir_ / "fake2.sh", fs::perms::owner_all);
+  for (const char* s : kStages) {
+    fs::path link = dir_ / "bin" / (std::string("viewtour-") + s);
+    fs::remove(link);
+    fs::create_symlink(dir_ / "fake2.sh", link);
+  }
+  Result r = Viewtour("run");
   ExpectWords(r, "a", kAllRan);
   EXPECT_NE(r.out.find("version 0.1.0 -> 0.2.0"), std::string::npos) << r.out;
 }
@@ -273,13 +285,15 @@ TEST_F(RunnerTest, TruncatedCachedArtifactIsDetectedAndRebuilt) {
 
 TEST_F(RunnerTest, BatchWithOneBadDatasetCompletesTheOthersAndNamesTheFailure) {
   WritePipeline("  - {name: a, mesh: meshes/a.obj}\n  - {name: bad, mesh: meshes/bad.obj}\n"
-                "  - {name: b, mesh: meshes/b.obj}\n");
+                "  - {name: b, mesh: meshes/b.obj}\n  - {name: gone, mesh: meshes/gone.obj}\n");
   Result r = Viewtour("run -j 2");
   EXPECT_EQ(r.rc, 1) << r.out;
   ExpectWords(r, "a", kAllRan);
   ExpectWords(r, "b", kAllRan);
   ExpectWords(r, "bad", {"FAILED", "not", "not", "not", "not", "not"});
-  EXPECT_NE(r.out.find("1 failed (bad (surface))"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("2 failed (bad (surface), gone (surface))"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("meshes/gone.obj: cannot read"), std::string::npos) << r.out;
+  EXPECT_EQ(Viewtour("validate").rc, 3);  // validate does name the missing mesh
   fs::path log = dir_ / "work" / "logs" / "bad" / "surface.log";
   EXPECT_NE(r.out.find("log: " + log.string()), std::string::npos) << r.out;
   EXPECT_NE(Read(log).find("bad vertex"), std::string::npos);

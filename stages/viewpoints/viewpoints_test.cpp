@@ -131,7 +131,10 @@ TEST(Viewpoints, CoverageRepairAddsViewpointsForAHiddenCourtyard) {
   o.coverage_repair = 2;
   ViewpointsData repaired = RunViewpoints(o, s);
   EXPECT_EQ(plain.stats.at("repair_viewpoints"), 0);
-  EXPECT_LE(repaired.stats.at("under_observed_after_repair"), repaired.stats.at("under_observed_before_repair"));
+  std::printf("courtyard: under %g -> %g with %g repair viewpoints\n", repaired.stats.at("under_observed_before_repair"), repaired.stats.at("under_observed_after_repair"), repaired.stats.at("repair_viewpoints"));
+  EXPECT_GT(repaired.stats.at("under_observed_before_repair"), 0);
+  EXPECT_GT(repaired.stats.at("repair_viewpoints"), 0);
+  EXPECT_LT(repaired.stats.at("under_observed_after_repair"), repaired.stats.at("under_observed_before_repair"));
   EXPECT_EQ(repaired.num_viewpoints(), plain.num_viewpoints() + size_t(repaired.stats.at("repair_viewpoints")));
   // The thinned part is the same; repair only appends.
   EXPECT_TRUE(std::equal(plain.positions.begin(), plain.positions.end(), repaired.positions.begin()));

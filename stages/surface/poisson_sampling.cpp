@@ -98,7 +98,9 @@ class Grid {
   uint64_t num_blocks_;
 };
 
-// Open-addressing hash map cell key -> cell index.
+// Open-addressing hash map cell key -> cell index. The slot is a hash of the block plus the
+// cell's index inside the block, so the cells of one block (and most neighbour look-ups) fall
+// in a few cache lines.
 class CellIndex {
  public:
   explicit CellIndex(const std::vector<Cell>& cells) {
@@ -108,14 +110,14 @@ class CellIndex {
     keys_.assign(cap, kEmpty);
     values_.resize(cap);
     for (uint32_t i = 0; i < cells.size(); ++i) {
-      size_t h = SplitMix64(cells[i].key) & mask_;
+      size_t h = Slot(cells[i].key);
       while (keys_[h] != kEmpty) h = (h + 1) & mask_;
       keys_[h] = cells[i].key;
       values_[h] = i;
     }
   }
   int64_t Find(uint64_t key) const {
-    size_t h = SplitMix64(key) & mask_;
+    size_t h = Slot(key);
     while (keys_[h] != kEmpty) {
       if (keys_[h] == key) return values_[h];
       h = (h + 1) & mask_;
@@ -124,6 +126,7 @@ class CellIndex {
   }
 
  private:
+  size_t Slot(uint64_t key) const { return (SplitMix64(key >> 9) + (key & 511)) & mask_; }
   static constexpr uint64_t kEmpty = std::numeric_limits<uint64_t>::max();
   size_t mask_;
   std::vector<uint64_t> keys_;

@@ -70,18 +70,20 @@ SlurmPlan WriteSlurmScripts(Engine& engine, const std::vector<std::string>& data
     }
     return false;
   };
+  // 1. Per dataset: the stages to submit (not up to date, forced, or downstream of one that is).
+  std::vector<std::string> group_order;
+  std::map<std::string, std::vector<std::string>> groups;  // stage list -> datasets
+  std::map<std::string, std::vector<std::string>> stages_of;
+  std::map<std::string, std::string> reason_of;  // "dataset/stage"
   for (const auto& name : datasets) {
     const Dataset& d = engine.FindDataset(name);
     std::set<std::string> submitted;
+    std::string signature;
     for (const auto& stage : engine.stages()) {
       StageState s = engine.State(d, stage);
       bool upstream_submitted = false;
-      std::vector<std::string> after;
       for (const auto& in : engine.catalog().Get(stage).inputs) {
-        if (!in.producer.empty() && submitted.count(in.producer)) {
-          upstream_submitted = true;
-          after.push_back(VarName(d.name, in.producer, UsesChunks(engine, in.producer) ? "merge" : "stage"));
-        }
+        upstream_submitted = upstream_submitted || (!in.producer.empty() && submitted.count(in.producer));
       }
       if (s.entry_ok && !forced(stage) && !upstream_submitted) {
         char line[256];
@@ -90,32 +92,56 @@ SlurmPlan WriteSlurmScripts(Engine& engine, const std::vector<std::string>& data
         plan.skipped_lines.push_back(line);
         continue;
       }
-      std::string reason = forced(stage) ? "--force"
-                           : upstream_submitted ? "upstream runs in this submission"
-                                                : engine.WhyRun(d, stage, s);
+      reason_of[d.name + "/" + stage] = forced(stage)        ? "--force"
+                                        : upstream_submitted ? "upstream runs in this submission"
+                                                             : engine.WhyRun(d, stage, s);
       submitted.insert(stage);
+      stages_of[d.name].push_back(stage);
+      signature += stage + ",";
+    }
+    if (signature.empty()) continue;
+    if (!groups.count(signature)) group_order.push_back(signature);
+    groups[signature].push_back(d.name);
+  }
+  // 2. Per group of datasets needing the same stages: one job per stage, an array job across
+  //    the datasets when there are several (task i = dataset i, aftercorr between stages).
+  for (const auto& signature : group_order) {
+    const std::vector<std::string>& members = groups[signature];
+    const std::vector<std::string>& stages = stages_of[members.front()];
+    const bool array = members.size() > 1;
+    const std::string tag = array ? members.front() + "+" + std::to_string(members.size() - 1) : members.front();
+    std::set<std::string> in_group(stages.begin(), stages.end());
+    for (const auto& stage : stages) {
       SlurmStageSettings st = p.slurm.For(stage);
+      std::vector<std::string> after;  // "afterok:var" or "aftercorr:var"
+      for (const auto& in : engine.catalog().Get(stage).inputs) {
+        if (in.producer.empty() || !in_group.count(in.producer)) continue;
+        bool chunked_up = UsesChunks(engine, in.producer);
+        after.push_back(std::string(array ? "aftercorr:" : "afterok:") +
+                        VarName(tag, in.producer, chunked_up ? "merge" : "stage"));
+      }
       std::string common = ShellQuote(self) + " exec-stage " + ShellQuote(p.file) +
-                           " --dataset " + ShellQuote(d.name) + " --stage " + stage;
+                           " --dataset \"$dataset\" --stage " + stage;
       if (!stages_dir_arg.empty()) common += " --stages_dir " + ShellQuote(stages_dir_arg);
       for (const auto& set : p.set_overrides) common += " --set " + ShellQuote(set);
       if (forced(stage)) common += " --force";
       common += " --threads \"${SLURM_CPUS_PER_TASK:-0}\"";
       auto write_job = [&](const std::string& kind, const std::string& command,
-                           const std::vector<std::string>& deps, int array) {
+                           const std::vector<std::string>& deps, int tasks, int per_dataset) {
         SlurmJob job;
-        job.dataset = d.name, job.stage = stage, job.kind = kind, job.after = deps;
-        job.var = VarName(d.name, stage, kind);
-        job.script = d.name + "." + stage + (kind == "stage" ? "" : "." + kind) + ".sbatch";
-        job.reason = reason;
+        job.dataset = tag, job.datasets = members, job.stage = stage, job.kind = kind;
+        job.after = deps, job.tasks = tasks, job.per_dataset = per_dataset;
+        job.var = VarName(tag, stage, kind);
+        job.script = tag + "." + stage + (kind == "stage" ? "" : "." + kind) + ".sbatch";
+        job.reason = reason_of[members.front() + "/" + stage];
         std::ofstream out(fs::path(plan.dir) / job.script);
         out << "#!/bin/bash\n";
-        out << "#SBATCH --job-name=vt." << d.name << "." << stage
+        out << "#SBATCH --job-name=vt." << tag << "." << stage
             << (kind == "stage" ? "" : "." + kind) << "\n";
-        out << "#SBATCH --output=" << plan.dir << "/logs/" << d.name << "." << stage
-            << (kind == "stage" ? "" : "." + kind) << (array ? ".%A_%a" : ".%j") << ".out\n";
+        out << "#SBATCH --output=" << plan.dir << "/logs/" << tag << "." << stage
+            << (kind == "stage" ? "" : "." + kind) << (tasks > 1 ? ".%A_%a" : ".%j") << ".out\n";
         out << "#SBATCH --chdir=" << p.base_dir << "\n";
-        if (array) out << "#SBATCH --array=0-" << array - 1 << "\n";
+        if (tasks > 1) out << "#SBATCH --array=0-" << tasks - 1 << "\n";
         if (st.partition) out << "#SBATCH --partition=" << *st.partition << "\n";
         if (st.account) out << "#SBATCH --account=" << *st.account << "\n";
         if (st.qos) out << "#SBATCH --qos=" << *st.qos << "\n";
@@ -123,21 +149,31 @@ SlurmPlan WriteSlurmScripts(Engine& engine, const std::vector<std::string>& data
         if (st.cpus) out << "#SBATCH --cpus-per-task=" << *st.cpus << "\n";
         if (st.mem) out << "#SBATCH --mem=" << *st.mem << "\n";
         for (const auto& a : st.extra_args) out << "#SBATCH " << a << "\n";
-        out << "# " << reason << "\n";
+        for (const auto& m : members) out << "# " << m << ": " << reason_of[m + "/" + stage] << "\n";
         out << "set -euo pipefail\n";
+        out << "datasets=(";
+        for (const auto& m : members) out << " " << ShellQuote(m);
+        out << " )\n";
+        out << "task=${SLURM_ARRAY_TASK_ID:-0}\n";
+        out << "dataset=${datasets[$((task / " << per_dataset << "))]}\n";
         out << "exec " << command << "\n";
         out.close();
         fs::permissions(fs::path(plan.dir) / job.script, fs::perms::owner_all | fs::perms::group_read |
                         fs::perms::group_exec | fs::perms::others_read | fs::perms::others_exec);
         plan.jobs.push_back(job);
       };
+      const int k = static_cast<int>(members.size());
       if (UsesChunks(engine, stage)) {
         int c = p.slurm.visibility_chunks;
-        write_job("chunks", common + " --chunk \"${SLURM_ARRAY_TASK_ID}\" --chunks " + std::to_string(c), after, c);
+        // Chunk tasks cannot line up with the per-dataset upstream tasks: wait for all of them.
+        std::vector<std::string> chunk_after;
+        for (auto a : after) chunk_after.push_back("afterok:" + a.substr(a.find(':') + 1));
+        write_job("chunks", common + " --chunk $((task % " + std::to_string(c) + ")) --chunks " +
+                                std::to_string(c), chunk_after, k * c, c);
         write_job("merge", common + " --merge-chunks " + std::to_string(c),
-                  {VarName(d.name, stage, "chunks")}, 0);
+                  {"afterok:" + VarName(tag, stage, "chunks")}, array ? k : 1, 1);
       } else {
-        write_job("stage", common, after, 0);
+        write_job("stage", common, after, array ? k : 1, 1);
       }
     }
   }
@@ -147,12 +183,26 @@ SlurmPlan WriteSlurmScripts(Engine& engine, const std::vector<std::string>& data
   for (const auto& job : plan.jobs) {
     sh << job.var << "=$(sbatch --parsable";
     if (!job.after.empty()) {
-      sh << " --kill-on-invalid-dep=yes --dependency=afterok";
-      for (const auto& a : job.after) sh << ":${" << a << "%%;*}";
+      // Group the dependencies by type: afterok:a:b,aftercorr:c
+      std::map<std::string, std::string> by_type;
+      for (const auto& a : job.after) {
+        std::string type = a.substr(0, a.find(':')), var = a.substr(a.find(':') + 1);
+        by_type[type] += ":${" + var + "%%;*}";
+      }
+      std::string spec;
+      for (const auto& [type, vars] : by_type) spec += (spec.empty() ? "" : ",") + type + vars;
+      sh << " --kill-on-invalid-dep=yes --dependency=" << spec;
     }
     sh << " " << job.script << ")\n";
-    sh << "echo " << job.dataset << " " << job.stage << " " << job.kind << " \"${" << job.var
-       << "%%;*}\"\n";
+    for (size_t i = 0; i < job.datasets.size(); ++i) {
+      std::string id = "${" + job.var + "%%;*}";
+      if (job.tasks > 1) {
+        // The dataset's task (for chunks: its first chunk's task; the array id covers all).
+        id += job.kind == "chunks" ? "" : "_" + std::to_string(i);
+      }
+      sh << "echo " << job.datasets[i] << " " << job.stage << " " << job.kind << " \"" << id
+         << "\"\n";
+    }
   }
   sh.close();
   fs::permissions(fs::path(plan.dir) / "submit.sh", fs::perms::owner_all | fs::perms::group_read |
@@ -199,24 +249,26 @@ int SubmitAndMaybeWait(Engine& engine, const SlurmPlan& plan, bool wait) {
   int status = 0;
   std::set<std::string> done;
   for (const auto& job : plan.jobs) {
-    std::string k = job.dataset + "/" + job.stage;
+   for (const auto& dataset_name : job.datasets) {
+    std::string k = dataset_name + "/" + job.stage;
     if (!done.insert(k).second) continue;
-    const Dataset& d = engine.FindDataset(job.dataset);
+    const Dataset& d = engine.FindDataset(dataset_name);
     for (const auto& s : engine.stages()) engine.Invalidate(d, s);
     StageState st = engine.State(d, job.stage);
     if (st.entry_ok) {
-      std::printf("%-12s %-11s ran      (Slurm job %s)\n", job.dataset.c_str(), job.stage.c_str(),
+      std::printf("%-12s %-11s ran      (Slurm job %s)\n", d.name.c_str(), job.stage.c_str(),
                   job_of[k].c_str());
     } else if (st.failure.is_object()) {
-      std::printf("%-12s %-11s FAILED   (Slurm job %s; %s; log %s)\n", job.dataset.c_str(),
+      std::printf("%-12s %-11s FAILED   (Slurm job %s; %s; log %s)\n", d.name.c_str(),
                   job.stage.c_str(), job_of[k].c_str(), st.failure.value("message", "").c_str(),
                   st.failure.value("log", "").c_str());
       status = 1;
     } else {
       std::printf("%-12s %-11s not run  (Slurm job %s did not finish it; %s/logs)\n",
-                  job.dataset.c_str(), job.stage.c_str(), job_of[k].c_str(), plan.dir.c_str());
+                  d.name.c_str(), job.stage.c_str(), job_of[k].c_str(), plan.dir.c_str());
       status = 1;
     }
+   }
   }
   return status;
 }

@@ -10,11 +10,15 @@
 namespace viewtour::runner {
 
 struct SlurmJob {
-  std::string dataset, stage;
+  std::string dataset;                // the dataset, or "first+N" for an array across datasets
+  std::vector<std::string> datasets;  // task i (or tasks i*per_dataset...) runs datasets[i]
+  int tasks = 1;                      // >1: an array job
+  int per_dataset = 1;                // array tasks per dataset (visibility chunks)
+  std::string stage;
   std::string kind;    // "stage", "chunks" (array job) or "merge"
   std::string script;  // file name inside the script folder
   std::string var;     // shell variable holding its job id in submit.sh
-  std::vector<std::string> after;  // vars of the jobs it waits for (afterok)
+  std::vector<std::string> after;  // "afterok:var" / "aftercorr:var" of the jobs it waits for
   std::string reason;  // why it runs
 };
 
@@ -24,9 +28,11 @@ struct SlurmPlan {
   std::vector<std::string> skipped_lines;  // "demo surface skipped (up to date)"
 };
 
-// Writes one job script per (dataset, stage) that is not up to date (plus chunk array + merge
-// jobs for visibility when executor.slurm.visibility_chunks > 1) and submit.sh, which submits
-// them in order with --dependency=afterok and prints "dataset stage jobid" lines.
+// Writes the job scripts for every (dataset, stage) that is not up to date and submit.sh, which
+// submits them in order and prints "dataset stage kind jobid" lines. Datasets needing the same
+// stages share array jobs (task i = dataset i, --dependency=aftercorr between stages); a lone
+// dataset gets plain jobs (afterok). With executor.slurm.visibility_chunks > 1, visibility is a
+// chunk array job plus a merge job.
 SlurmPlan WriteSlurmScripts(Engine& engine, const std::vector<std::string>& datasets,
                             const std::vector<std::string>& force, const std::string& dir,
                             const std::string& stages_dir_arg);

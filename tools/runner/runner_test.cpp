@@ -443,4 +443,39 @@ TEST_F(DemoTest, RealStagesRerunOnlyWhatChanged) {
   fs::remove_all(work);
 }
 
+TEST_F(DemoTest, ExamplePipelinesMatchTheRealStages) {
+  const char* env = std::getenv("VIEWTOUR_STAGES_DIR");
+  fs::path bin = env && *env ? fs::path(env) : fs::path(VIEWTOUR_BIN_DIR);
+  for (const char* s : kStages) {
+    if (!fs::exists(bin / (std::string("viewtour-") + s))) {
+      GTEST_SKIP() << "viewtour-" << s << " is not built";
+    }
+  }
+  fs::path examples = fs::path(VIEWTOUR_SOURCE_DIR) / "datasets" / "examples";
+  fs::path tile = fs::path(VIEWTOUR_SHARED_DATASETS) / "denhaag_tile01_lod2_terrain";
+  if (fs::exists(tile)) {
+    Result r = Sh(std::string(VIEWTOUR_EXE) + " validate " + (examples / "denhaag_tile.yaml").string());
+    EXPECT_EQ(r.rc, 0) << r.out;
+  }
+  // UrbanScene3D is not shipped: every option must be valid, only the meshes are missing.
+  Result r = Sh(std::string(VIEWTOUR_EXE) + " validate " + (examples / "urbanscene3d.yaml").string());
+  std::istringstream lines(r.out);
+  std::string line;
+  int missing = 0;
+  while (std::getline(lines, line)) {
+    if (line.empty()) continue;
+    if (line.find("does not exist, expected a mesh file") != std::string::npos) {
+      ++missing;
+    } else if (line.rfind("viewtour: error:", 0) != 0 || line.find("does not exist") == std::string::npos) {
+      ADD_FAILURE() << "unexpected: " << line;
+    }
+  }
+  if (!fs::exists(fs::path(std::getenv("HOME") ? std::getenv("HOME") : "/") / "data" / "UrbanScene3D")) {
+    EXPECT_EQ(missing, 3) << r.out;
+  }
+  Result top = Sh(std::string(VIEWTOUR_EXE) + " validate " +
+                  (fs::path(VIEWTOUR_SOURCE_DIR) / "pipeline.yaml").string());
+  EXPECT_EQ(top.rc, 0) << top.out;
+}
+
 }  // namespace

@@ -53,8 +53,11 @@ struct Ga {
   bool additions() const { return opt.ls_photos || opt.ls_swaps || opt.ls_viewpoints; }
 
   // The default preset's local search on one individual (in `w`).
+  Clock::time_point t0 = Clock::now();
+  bool OutOfTime() const { return opt.time_limit_s > 0 && Since(t0) >= opt.time_limit_s; }
+
   void Improve(Work& w, Rng& rng) {
-    for (int round = 0; round < 4; ++round) {
+    for (int round = 0; round < 4 && !OutOfTime(); ++round) {
       bool changed = false;
       if (opt.ls_photos) changed |= w.PhotoLocalSearch();
       if (opt.ls_viewpoints) changed |= w.ViewpointLocalSearch(rng, 60);
@@ -65,8 +68,11 @@ struct Ga {
     }
   }
 
+  Individual greedy_seed;  // set when seed_greedy: later initial individuals perturb it
+
   Individual Initial(uint64_t index) {
     Rng rng = MakeRng(opt.seed, 0, index);
+    if (!greedy_seed.tour.empty()) return Lns(greedy_seed, rng);
     Work& w = works.local();
     Individual empty;
     empty.tour = {0};
@@ -249,7 +255,7 @@ struct Ga {
     const auto& t = w.tour();
     if (t.size() > 2) {
       size_t s = t.size() - 1;
-      size_t len = 1 + rng() % std::max<size_t>(1, std::min<size_t>(s, 2 + s / 5));
+      size_t len = 1 + rng() % std::max<size_t>(1, std::min<size_t>({s, 2 + s / 5, 25}));
       std::vector<uint32_t> victims;
       if (rng() & 1ull) {
         size_t start = 1 + rng() % s;
@@ -275,16 +281,10 @@ struct Ga {
   }
 
   SolveResult Run() {
-    auto t0 = Clock::now();
+    t0 = Clock::now();
     SolveResult result;
     const int N = std::max(2, opt.population);
     std::vector<Individual> pop(N);
-    tbb::parallel_for(0, N, [&](int i) {
-      // Under a time limit, individuals not started in time are copies of the first (only then
-      // do results depend on timing).
-      if (i > 0 && opt.time_limit_s > 0 && Since(t0) >= 0.5 * opt.time_limit_s) return;
-      pop[i] = Initial(static_cast<uint64_t>(i));
-    });
     if (opt.seed_greedy) {
       Work& w = works.local();
       Solution g = RunGreedy(in).solution;
@@ -297,8 +297,15 @@ struct Ga {
       w.Load(gi);
       Rng rng = MakeRng(opt.seed, 0, UINT64_MAX);
       if (additions()) Improve(w, rng);
-      pop[N - 1] = w.Export();
+      greedy_seed = w.Export();
     }
+    tbb::parallel_for(0, N, [&](int i) {
+      // Under a time limit, individuals not started in time are copies of the first (only then
+      // do results depend on timing).
+      if (i > 0 && opt.time_limit_s > 0 && Since(t0) >= 0.5 * opt.time_limit_s) return;
+      pop[i] = Initial(static_cast<uint64_t>(i));
+    });
+    if (opt.seed_greedy) pop[N - 1] = greedy_seed;
     for (int i = 1; i < N; ++i)
       if (pop[i].tour.empty()) pop[i] = pop[0];
     auto better = [](const Individual& x, const Individual& y) { return x.penalized < y.penalized; };
@@ -474,10 +481,18 @@ SolveResult RunGreedy(const Instance& in, const GreedyOptions& options) {
     std::vector<uint32_t> later;
     for (uint32_t k : pending) {
       size_t at;
+      if (w.OnTour(k)) continue;
       if (std::isfinite(w.CheapestInsertion(k, &at))) w.InsertAt(k, at);
       else later.push_back(k);
     }
-    if (later.size() == pending.size()) break;
+    if (later.size() == pending.size()) {
+      // Stuck: join the rest through paths of unvisited viewpoints.
+      later.clear();
+      for (uint32_t k : pending)
+        if (!w.OnTour(k) && !w.InsertAnyhow(k)) later.push_back(k);
+      pending = later;
+      break;
+    }
     pending = later;
   }
   for (uint32_t k : pending) {  // never placed: give their photos back, the repair re-covers

@@ -4,6 +4,8 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <queue>
+#include <unordered_map>
 
 namespace viewtour {
 namespace {
@@ -312,6 +314,91 @@ double Work::CheapestInsertion(uint32_t k, size_t* position) const {
   return best;
 }
 
+double Work::PathInsertion(uint32_t k, std::vector<uint32_t>* path, size_t* position) const {
+  const size_t s = tour_.size();
+  if (pos_[k] >= 0 || !in_.usable[k]) return kInf;
+  // Dijkstra from k through unvisited usable viewpoints; tour stops are terminals.
+  std::vector<std::pair<uint32_t, double>> touched;  // node, dist (sparse)
+  std::vector<uint32_t> prev_of;
+  struct Item {
+    double d;
+    uint32_t v;
+    bool operator<(const Item& o) const { return d > o.d || (d == o.d && v > o.v); }
+  };
+  std::priority_queue<Item> queue;
+  std::unordered_map<uint32_t, std::pair<double, uint32_t>> best;  // node -> (dist, prev)
+  best[k] = {0, UINT32_MAX};
+  queue.push({0, k});
+  double best_total = kInf;
+  uint32_t best_target = UINT32_MAX;
+  int settled = 0, hits = 0;
+  while (!queue.empty() && settled < 800 && hits < 20) {
+    Item it = queue.top();
+    queue.pop();
+    auto found = best.find(it.v);
+    if (found == best.end() || it.d > found->second.first) continue;
+    ++settled;
+    if (it.v != k && pos_[it.v] >= 0) {
+      size_t p = static_cast<size_t>(pos_[it.v]);
+      uint32_t pred = tour_[(p + s - 1) % s];
+      double in_e = Edge(pred, k);
+      if (std::isfinite(in_e)) {
+        ++hits;
+        double total = in_e + it.d - (s == 1 ? 0 : Edge(pred, it.v));
+        if (total < best_total) best_total = total, best_target = it.v;
+      }
+      continue;  // never route through the tour
+    }
+    if (it.d > best_total) break;
+    for (uint64_t e = in_.out_ptr[it.v]; e < in_.out_ptr[it.v + 1]; ++e) {
+      uint32_t w = in_.out_dst[e];
+      if (w == k || !in_.usable[w]) continue;
+      double nd = it.d + in_.out_energy[e];
+      auto b = best.find(w);
+      if (b == best.end() || nd < b->second.first) {
+        best[w] = {nd, it.v};
+        queue.push({nd, w});
+      }
+    }
+  }
+  if (best_target == UINT32_MAX) return kInf;
+  std::vector<uint32_t> chain;
+  for (uint32_t v = best.at(best_target).second; v != UINT32_MAX; v = best.at(v).second) chain.push_back(v);
+  std::reverse(chain.begin(), chain.end());  // k, x1, ..., xr
+  if (path) *path = chain;
+  if (position) {
+    size_t p = static_cast<size_t>(pos_[best_target]);
+    *position = p == 0 ? s : p;
+  }
+  return best_total;
+}
+
+bool Work::InsertAnyhow(uint32_t k) {
+  size_t at;
+  if (std::isfinite(CheapestInsertion(k, &at))) {
+    InsertAt(k, at);
+    return true;
+  }
+  std::vector<uint32_t> path;
+  if (!std::isfinite(PathInsertion(k, &path, &at))) return false;
+  const uint32_t A = in_.num_directions;
+  for (size_t i = 0; i < path.size(); ++i) InsertAt(path[i], at + i);
+  for (size_t i = 1; i < path.size(); ++i) {
+    uint32_t v = path[i];
+    uint64_t m = h_.seeing_dirs[v];
+    double best = -kInf;
+    uint32_t best_a = 0;
+    while (m) {
+      uint32_t a = static_cast<uint32_t>(__builtin_ctzll(m));
+      m &= m - 1;
+      double sc = BestAddScore(v * A + a);
+      if (sc > best) best = sc, best_a = a;
+    }
+    AddPose(v * A + best_a, true);
+  }
+  return true;
+}
+
 double Work::RemovalDelta(uint32_t k) const {
   if (pos_[k] <= 0) return kInf;
   const size_t s = tour_.size(), p = static_cast<size_t>(pos_[k]);
@@ -329,8 +416,7 @@ void Work::Repair(Rng* rng, bool allow_insert) {
   // Mandatory viewpoints on the tour.
   for (uint32_t k : in_.mandatory_list) {
     if (pos_[k] >= 0) continue;
-    size_t p;
-    if (std::isfinite(CheapestInsertion(k, &p))) InsertAt(k, p);
+    InsertAnyhow(k);
   }
   // Every visited viewpoint but the start needs a photo.
   for (size_t i = 1; i < tour_.size(); ++i) {
@@ -382,7 +468,23 @@ void Work::Repair(Rng* rng, bool allow_insert) {
           best_e = d, best_s = s, best_pose = p, best_pos = at;
         }
       }
-      if (best_pose == UINT32_MAX) break;
+      if (best_pose == UINT32_MAX) {
+        // 3. No direct insertion: join a viewpoint that sees l through a path.
+        double best_p = kInf;
+        uint32_t via_pose = UINT32_MAX, last_k = UINT32_MAX;
+        int tried = 0;
+        for (uint64_t e = in_.sample_ptr[l]; e < in_.sample_ptr[l + 1] && tried < 4; ++e) {
+          uint32_t p = in_.sample_pose[e], k = p / A;
+          if (pos_[k] >= 0 || !in_.usable[k] || k == last_k) continue;
+          last_k = k;
+          ++tried;
+          double d = PathInsertion(k, nullptr, nullptr);
+          if (d < best_p) best_p = d, via_pose = p;
+        }
+        if (via_pose == UINT32_MAX || !InsertAnyhow(via_pose / A)) break;
+        AddPose(via_pose, true);
+        continue;
+      }
       InsertAt(best_pose / A, best_pos);
       AddPose(best_pose, true);
     }

@@ -72,6 +72,13 @@ class Work {
   bool RemovalKeepsFeasible(uint32_t pose) const;  // no constrained sample drops below kappa
   // Cheapest insertion of k: energy delta and position (SIZE_MAX when no position has both edges).
   double CheapestInsertion(uint32_t k, size_t* position) const;
+  // When no cheap insertion exists: insert k after a tour stop with an edge to it and return to
+  // the tour through unvisited viewpoints (a cheapest path, Dijkstra). Returns the energy delta;
+  // *path = k then the intermediate stops, inserted at *position. Inf when there is none.
+  double PathInsertion(uint32_t k, std::vector<uint32_t>* path, size_t* position) const;
+  // Inserts k (cheapest position, else through a path whose new stops get their best photo).
+  // Returns false when k cannot join the tour.
+  bool InsertAnyhow(uint32_t k);
   // Energy delta of removing k (inf when pred -> succ is not an edge).
   double RemovalDelta(uint32_t k) const;
 

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 
 #include "common/error.h"
 #include "stages/surface/mesh_cleaning.h"
@@ -261,6 +262,40 @@ TEST(Stage, GltfIsYUpAndMirroredNodesKeepTheirNormals) {
     for (size_t i = 0; i < d.num_vertices(); ++i)
       EXPECT_NEAR(d.vertices[3 * i + 2] + d.origin[2], doubled ? 6 : 3, 1e-6);  // height
     for (size_t s = 0; s < d.num_samples(); ++s) EXPECT_NEAR(d.normals[3 * s + 2], 1, 1e-6);
+  }
+}
+
+TEST(Stage, PlyStlAndOffAreRead) {
+  std::vector<double> v;
+  std::vector<uint32_t> f;
+  testing::Box(2, 2, 2, &v, &f);
+  std::ostringstream ply, stl, off;
+  ply << "ply\nformat ascii 1.0\nelement vertex 8\nproperty float x\nproperty float y\n"
+         "property float z\nelement face 12\nproperty list uchar int vertex_indices\nend_header\n";
+  off << "OFF\n8 12 0\n";
+  for (size_t i = 0; i < v.size(); i += 3) {
+    ply << v[i] << " " << v[i + 1] << " " << v[i + 2] << "\n";
+    off << v[i] << " " << v[i + 1] << " " << v[i + 2] << "\n";
+  }
+  stl << "solid box\n";
+  for (size_t k = 0; k < f.size(); k += 3) {
+    ply << "3 " << f[k] << " " << f[k + 1] << " " << f[k + 2] << "\n";
+    off << "3 " << f[k] << " " << f[k + 1] << " " << f[k + 2] << "\n";
+    stl << "facet normal 0 0 0\nouter loop\n";
+    for (int c = 0; c < 3; ++c)
+      stl << "vertex " << v[3 * f[k + c]] << " " << v[3 * f[k + c] + 1] << " " << v[3 * f[k + c] + 2] << "\n";
+    stl << "endloop\nendfacet\n";
+  }
+  stl << "endsolid box\n";
+  for (const auto& [name, text] : {std::pair<std::string, std::string>{"box.ply", ply.str()},
+                                   {"box.stl", stl.str()}, {"box.off", off.str()}}) {
+    SCOPED_TRACE(name);
+    SurfaceData d = RunOn(TempFile(name, text), 0.5);
+    EXPECT_EQ(d.num_faces(), 12u);
+    EXPECT_EQ(d.num_vertices(), 8u);
+    EXPECT_EQ(d.stats.at("closed_components"), 1);
+    EXPECT_NEAR(d.stats.at("surface_area_m2"), 24, 1e-9);
+    EXPECT_GT(d.num_samples(), 30u);
   }
 }
 

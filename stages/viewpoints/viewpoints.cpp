@@ -366,12 +366,13 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
   // side of a street) is in the way, clamped into the altitude band, lifted a little when not
   // clear. False when no clear position exists.
   auto place = [&](const Eigen::Vector3d& w, const Eigen::Vector3d& n, const Eigen::Vector3d& dir,
-                   Eigen::Vector3d* out_c) {
-    double s = d_view;
+                   Eigen::Vector3d* out_c, double standoff = -1) {
+    const double d_max = standoff > 0 ? standoff : d_view;
+    double s = d_max;
     RayScene::Hit hit;
     Eigen::Vector3d o = w + kEpsilonM * n;
-    if (scene.Intersect(o, dir, 0, d_view + 2 * safety, &hit)) {
-      s = std::min(d_view, std::max(hit.t / 2, hit.t - 2 * safety));
+    if (scene.Intersect(o, dir, 0, d_max + 2 * safety, &hit)) {
+      s = std::min(d_max, std::max(hit.t / 2, hit.t - 2 * safety));
     }
     if (s < std::max(safety, 1e-3)) return false;
     Eigen::Vector3d c = w + s * dir;
@@ -519,7 +520,7 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
       if (round == 0) under_before = targets.size();
       if (targets.empty()) break;
       // Repair candidates per under-observed sample, computed in parallel into fixed slots.
-      const int kSlots = 12;
+      const int kSlots = 25;
       std::vector<Eigen::Vector3d> rpos(targets.size() * kSlots);
       std::vector<uint8_t> rvalid(targets.size() * kSlots, 0);
       tbb::parallel_for(tbb::blocked_range<size_t>(0, targets.size(), 16), [&](const tbb::blocked_range<size_t>& r) {
@@ -532,26 +533,32 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
           Eigen::Vector3d nh(n.x(), n.y(), 0);
           if (nh.norm() < 1e-6) nh = Eigen::Vector3d::UnitX();
           nh.normalize();
-          const double elev[4] = {0, 30, 50, 65}, az[3] = {0, -40, 40};
-          for (int e = 0; e < 4; ++e)
-            for (int a = 0; a < 3; ++a) {
+          const double elev[5] = {0, 20, 40, 55, 68}, az[5] = {0, -30, 30, -60, 60};
+          for (int e = 0; e < 5; ++e)
+            for (int a = 0; a < 5; ++a) {
               Eigen::Vector3d dir;
               if (std::abs(n.z()) < 0.5) {  // façade: rotate the horizontal normal, then raise
                 double ca = std::cos(az[a] * kDeg), sa = std::sin(az[a] * kDeg);
                 Eigen::Vector3d h(ca * nh.x() - sa * nh.y(), sa * nh.x() + ca * nh.y(), 0);
                 dir = std::cos(elev[e] * kDeg) * h + std::sin(elev[e] * kDeg) * Eigen::Vector3d::UnitZ();
-              } else {  // roof: tilt the normal by 0/20/40/55 deg towards three azimuths
-                double tilt = elev[e] * 0.85 * kDeg, ang = (a * 120 + e * 30) * kDeg;
+              } else {  // roof: tilt the normal by 0..58 deg towards five azimuths
+                double tilt = elev[e] * 0.85 * kDeg, ang = (a * 72 + e * 30) * kDeg;
                 Eigen::Vector3d side = n.cross(std::abs(n.x()) > 0.9 ? Eigen::Vector3d::UnitY() : Eigen::Vector3d::UnitX()).normalized();
                 Eigen::Vector3d side2 = n.cross(side);
                 dir = std::cos(tilt) * n + std::sin(tilt) * (std::cos(ang) * side + std::sin(ang) * side2);
               }
               if (n.dot(dir) < std::cos(68 * kDeg)) continue;
+              // The standoff, else closer ones (3x, 2x the safety distance) in tight spaces.
               Eigen::Vector3d c;
-              if (!place(w, n, dir, &c)) continue;
-              if (!counter.Sees(w, n, c)) continue;
-              rpos[i * kSlots + e * 3 + a] = c;
-              rvalid[i * kSlots + e * 3 + a] = 1;
+              bool ok = false;
+              for (double standoff : {d_view, 3 * safety, 2 * safety}) {
+                if (standoff > d_view || standoff < safety) continue;
+                ok = place(w, n, dir, &c, standoff) && counter.Sees(w, n, c);
+                if (ok) break;
+              }
+              if (!ok) continue;
+              rpos[i * kSlots + e * 5 + a] = c;
+              rvalid[i * kSlots + e * 5 + a] = 1;
             }
         }
       });

@@ -2,7 +2,7 @@
 file(GLOB lib_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 list(FILTER lib_sources EXCLUDE REGEX "(_test|main|bench_visibility|quality_report)\\.cpp$")
 add_library(viewtour_visibility_lib STATIC ${lib_sources})
-target_link_libraries(viewtour_visibility_lib PUBLIC viewtour_common)
+target_link_libraries(viewtour_visibility_lib PUBLIC viewtour_common PRIVATE embree)
 
 add_executable(viewtour-visibility main.cpp)
 target_link_libraries(viewtour-visibility PRIVATE viewtour_visibility_lib)

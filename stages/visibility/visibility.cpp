@@ -5,6 +5,8 @@
 #include <cmath>
 #include <sstream>
 
+#include <embree3/rtcore.h>
+
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <spdlog/spdlog.h>
@@ -84,8 +86,52 @@ std::vector<CameraAxes> AxesOf(const ViewpointsData& vp) {
 }
 
 // Per-thread scratch reused across viewpoints: no allocation per (pose, sample) pair.
+struct Pending {
+  uint32_t sample, bits;
+  uint64_t mask;  // directions whose frame holds the sample
+};
+
 struct Scratch {
   std::vector<std::vector<uint64_t>> per_direction;  // (sample << 32) | hemi
+  std::vector<Pending> pending;                      // pairs awaiting their ray
+  std::vector<RTCRay> rays;                          // one per pending pair
+};
+
+// The Embree scene, built exactly as common/ray_scene.cpp does, so the stage can cast ray
+// streams (rtcOccluded1M) that RayScene does not expose.
+struct EmbreeScene {
+  RTCDevice device = nullptr;
+  RTCScene scene = nullptr;
+  std::vector<float> vertices;
+  std::vector<uint32_t> faces;
+  EmbreeScene(const std::vector<double>& v, const std::vector<uint32_t>& f)
+      : vertices(v.begin(), v.end()), faces(f) {
+    device = rtcNewDevice("threads=1");
+    if (!device) throw Error("embree: cannot create device");
+    scene = rtcNewScene(device);
+    rtcSetSceneBuildQuality(scene, RTC_BUILD_QUALITY_HIGH);
+    rtcSetSceneFlags(scene, RTC_SCENE_FLAG_ROBUST);
+    size_t nv = vertices.size() / 3, nf = faces.size() / 3;
+    if (nf > 0) {
+      RTCGeometry geom = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
+      vertices.push_back(0.f);  // Embree may read 16 bytes at the last vertex
+      rtcSetSharedGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, vertices.data(), 0,
+                                 3 * sizeof(float), nv);
+      rtcSetSharedGeometryBuffer(geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, faces.data(), 0,
+                                 3 * sizeof(uint32_t), nf);
+      rtcCommitGeometry(geom);
+      rtcAttachGeometry(scene, geom);
+      rtcReleaseGeometry(geom);
+    }
+    rtcCommitScene(scene);
+    if (rtcGetDeviceError(device) != RTC_ERROR_NONE) throw Error("embree: scene build failed");
+  }
+  ~EmbreeScene() {
+    if (scene) rtcReleaseScene(scene);
+    if (device) rtcReleaseDevice(device);
+  }
+  EmbreeScene(const EmbreeScene&) = delete;
+  EmbreeScene& operator=(const EmbreeScene&) = delete;
 };
 
 struct ViewpointResult {
@@ -208,7 +254,7 @@ CoverageChunk ComputeCoverage(const VisibilityOptions& opt, const SurfaceData& s
   out.num_viewpoints = n, out.num_directions = A, out.num_samples = m;
   out.min_distance = min_distance, out.max_distance = max_distance;
 
-  RayScene scene(surface.vertices, surface.faces);
+  EmbreeScene scene(surface.vertices, surface.faces);
   SampleGrid grid(surface.points, std::max(max_distance / 2, 1.0));
   const std::vector<CameraAxes> axes = AxesOf(vp);
   const double tan_h = (1 - opt.frame_margin) * std::tan(vp.camera.hfov_deg() * kDeg / 2);
@@ -235,6 +281,7 @@ CoverageChunk ComputeCoverage(const VisibilityOptions& opt, const SurfaceData& s
       const uint32_t k = first + i;
       ViewpointResult& res = results[i];
       for (auto& list : s.per_direction) list.clear();
+      s.pending.clear(), s.rays.clear();
       const Eigen::Vector3d v(vp.positions[3 * k], vp.positions[3 * k + 1], vp.positions[3 * k + 2]);
       auto cell_lo = [&](int axis, int dims) {
         return std::clamp(int(std::floor((v[axis] - max_distance - grid.lo[axis]) / grid.cell)), 0, dims - 1);
@@ -275,10 +322,6 @@ CoverageChunk ComputeCoverage(const VisibilityOptions& opt, const SurfaceData& s
                   mask |= uint64_t(1) << a;
               }
               if (!mask) continue;  // in no frame: no ray needed
-              const Eigen::Vector3d o = w + opt.epsilon_m * nrm;
-              ++res.rays;
-              if (scene.Occluded(o, v - o, 0.0, 1.0)) continue;
-              ++res.visible;
               // Hemisphere bits in the sample's frame (SPEC §2.3).
               const Eigen::Vector3d e = std::abs(nrm.x()) > 0.9 ? Eigen::Vector3d::UnitY() : Eigen::Vector3d::UnitX();
               const Eigen::Vector3d t1 = nrm.cross(e).normalized();
@@ -287,14 +330,37 @@ CoverageChunk ComputeCoverage(const VisibilityOptions& opt, const SurfaceData& s
               uint32_t bits = 0;
               for (int h = 0; h < K; ++h)
                 if (cl.dot(hemi[h]) >= cos_hemi) bits |= uint32_t(1) << h;
-              const uint64_t packed = (uint64_t(l) << 32) | bits;
-              while (mask) {
-                int a = __builtin_ctzll(mask);
-                mask &= mask - 1;
-                s.per_direction[a].push_back(packed);
-              }
+              // One occlusion ray from w + eps·n to v, t in [0, 1], cast below as a stream.
+              const Eigen::Vector3d o = w + opt.epsilon_m * nrm;
+              const Eigen::Vector3d dir = v - o;
+              s.pending.push_back({l, bits, mask});
+              RTCRay ray;
+              ray.org_x = float(o.x()), ray.org_y = float(o.y()), ray.org_z = float(o.z());
+              ray.dir_x = float(dir.x()), ray.dir_y = float(dir.y()), ray.dir_z = float(dir.z());
+              ray.tnear = 0.f, ray.tfar = 1.f, ray.time = 0.f, ray.mask = 0xFFFFFFFFu, ray.id = 0, ray.flags = 0;
+              s.rays.push_back(ray);
             }
           }
+        }
+      }
+      // All rays of one viewpoint share an end point: a coherent stream for Embree.
+      if (!s.rays.empty()) {
+        RTCIntersectContext context;
+        rtcInitIntersectContext(&context);
+        context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+        rtcOccluded1M(scene.scene, &context, s.rays.data(), unsigned(s.rays.size()), sizeof(RTCRay));
+      }
+      res.rays += s.rays.size();
+      for (size_t i = 0; i < s.rays.size(); ++i) {
+        if (s.rays[i].tfar < 0) continue;  // Embree sets tfar = -inf when occluded
+        ++res.visible;
+        const Pending& pd = s.pending[i];
+        const uint64_t packed = (uint64_t(pd.sample) << 32) | pd.bits;
+        uint64_t mask = pd.mask;
+        while (mask) {
+          int a = __builtin_ctzll(mask);
+          mask &= mask - 1;
+          s.per_direction[a].push_back(packed);
         }
       }
       res.counts.assign(A, 0);

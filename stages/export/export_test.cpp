@@ -360,6 +360,8 @@ TEST_F(ExportTest, QgcPlanFollowsFormatRules) {
   std::map<int, size_t> count;
   int last_seq = 0, jump = 0;
   bool saw_null = false;
+  size_t positions = 0;
+  std::vector<double> last_pos;
   for (const json& it : m["items"]) {
     for (const char* k : {"type", "frame", "command", "autoContinue", "doJumpId", "params"}) {
       ASSERT_TRUE(it.contains(k)) << k << " in " << it.dump();
@@ -375,9 +377,13 @@ TEST_F(ExportTest, QgcPlanFollowsFormatRules) {
       saw_null |= p.is_null();
     }
     int c = it["command"];
-    EXPECT_TRUE(c == 16 || c == 22 || c == 20 || c == 115 || c == 1000 || c == 2000) << c;
+    EXPECT_TRUE(c == 16 || c == 22 || c == 20 || c == 1000 || c == 2000) << c;  // PX4: no 115
     count[c]++;
     if (c == 16) {
+      // A new heading in a hover is a NAV_WAYPOINT at the same spot: count positions.
+      std::vector<double> pos = {it["params"][4], it["params"][5], it["params"][6]};
+      if (pos != last_pos) ++positions;
+      last_pos = pos;
       EXPECT_EQ(it["frame"], 3);
       ExpectInDenHaag(it["params"][4], it["params"][5], "NAV_WAYPOINT");
       EXPECT_GT(it["params"][6].get<double>(), 0.0);
@@ -398,7 +404,8 @@ TEST_F(ExportTest, QgcPlanFollowsFormatRules) {
   EXPECT_TRUE(saw_null);
   EXPECT_EQ(count[22], 1u);
   EXPECT_EQ(count[20], 1u);
-  EXPECT_EQ(count[16], scene_->expected_waypoints);
+  EXPECT_EQ(positions, scene_->expected_waypoints);
+  EXPECT_GT(count[16], scene_->expected_waypoints);  // some hovers turn
   EXPECT_EQ(count[2000], scene_->expected_photos);
   EXPECT_EQ(count[1000], scene_->expected_photos);
   EXPECT_EQ(m["items"].front()["command"], 22);
@@ -412,6 +419,7 @@ TEST_F(ExportTest, QgcWplHasTwelveFieldsAndHome) {
   json plan = json::parse(ReadText(out_ / "mission.plan"));
   EXPECT_EQ(lines.size(), plan["mission"]["items"].size() + 2);  // header + home + items
   size_t wp = 0, photos = 0;
+  std::string last_pos;
   for (size_t i = 1; i < lines.size(); ++i) {
     auto f = Split(lines[i], '\t');
     ASSERT_EQ(f.size(), 12u) << lines[i];
@@ -423,7 +431,11 @@ TEST_F(ExportTest, QgcWplHasTwelveFieldsAndHome) {
     }
     int cmd = std::stoi(f[3]);
     if (cmd == 16 || cmd == 22) ExpectInDenHaag(std::stod(f[8]), std::stod(f[9]), lines[i]);
-    if (cmd == 16 && i > 1) ++wp;
+    if (cmd == 16 && i > 1) {
+      std::string pos = f[8] + "," + f[9] + "," + f[10];
+      if (pos != last_pos) ++wp;  // same spot, new heading: the same hover
+      last_pos = pos;
+    }
     if (cmd == 2000) ++photos;
     for (size_t k = 4; k < 11; ++k) EXPECT_TRUE(std::isfinite(std::stod(f[k]))) << lines[i];
   }
@@ -977,6 +989,12 @@ TEST(ExportExecutable, RunsAndMapsBadInputToExit3) {
                 " --speed_m_s 10 --firmware ardupilot"), 0);
   json plan = json::parse(ReadText(root / "ok" / "mission.plan"));
   EXPECT_EQ(plan["mission"]["firmwareType"], 3);
+  // ArduPilot: one NAV_WAYPOINT per waypoint, turns inside a hover by CONDITION_YAW.
+  std::map<int, size_t> count;
+  for (const json& it : plan["mission"]["items"]) count[it["command"].get<int>()]++;
+  EXPECT_EQ(count[16], a.expected_waypoints);
+  EXPECT_GT(count[115], 0u);
+  EXPECT_EQ(count[2000], a.expected_photos);
   EXPECT_EQ(RunShell(base + " --solution " + b.solution + " --output " + (root / "bad").string() +
                 " 2>/dev/null"), 3);
   EXPECT_FALSE(fs::exists(root / "bad"));

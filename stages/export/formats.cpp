@@ -108,17 +108,35 @@ std::vector<MissionItem> BuildMissionItems(const ExportContext& ctx) {
   const auto& wps = ctx.flight.waypoints;
   // Takeoff (22) above the home point up to the start viewpoint's height.
   item(3, 22, {0, 0, 0, kNaN, ctx.takeoff_lat_deg, ctx.takeoff_lon_deg, wps[0].height_rel_m});
+  // A new heading inside a hover: ArduPilot turns with CONDITION_YAW (115); PX4 missions do not
+  // take 115, so there the hover goes on at a NAV_WAYPOINT at the same spot with the new yaw.
+  const bool px4 = ctx.options->firmware != "ardupilot";
+  auto same_heading = [](double a, double b) { return std::fabs(Wrap180(a - b)) < 1e-6; };
+  // Photos from photo j on that share its heading (the hold of a PX4 waypoint).
+  auto run_length = [&](const FlightWaypoint& w, size_t j) {
+    size_t k = j;
+    while (k < w.photos.size() && same_heading(w.photos[k].heading_deg, w.photos[j].heading_deg)) ++k;
+    return static_cast<double>(k - j);
+  };
   double current_heading = kNaN;
   for (const auto& w : wps) {
     double yaw = w.photos.empty() ? kNaN : w.photos.front().heading_deg;
+    double hold = px4 && !w.photos.empty() ? run_length(w, 0) * ctx.options->photo_time_s
+                                           : HoldSeconds(ctx, w);
     // NAV_WAYPOINT (16): p1 hold s, p2 acceptance radius, p3 pass radius, p4 yaw.
-    item(3, 16, {HoldSeconds(ctx, w), 0, 0, yaw, w.lat_deg, w.lon_deg, w.height_rel_m});
+    item(3, 16, {hold, 0, 0, yaw, w.lat_deg, w.lon_deg, w.height_rel_m});
     if (!w.photos.empty()) current_heading = yaw;
-    for (const auto& p : w.photos) {
-      if (!(std::fabs(Wrap180(p.heading_deg - current_heading)) < 1e-6)) {
-        // CONDITION_YAW (115): p1 heading, p2 rate (0 = default), p3 direction (0 shortest),
-        // p4 0 = absolute.
-        item(2, 115, {p.heading_deg, 0, 0, 0, 0, 0, 0});
+    for (size_t j = 0; j < w.photos.size(); ++j) {
+      const auto& p = w.photos[j];
+      if (!same_heading(p.heading_deg, current_heading)) {
+        if (px4) {
+          item(3, 16, {run_length(w, j) * ctx.options->photo_time_s, 0, 0, p.heading_deg,
+                       w.lat_deg, w.lon_deg, w.height_rel_m});
+        } else {
+          // CONDITION_YAW (115): p1 heading, p2 rate (0 = default), p3 direction (0 shortest),
+          // p4 0 = absolute.
+          item(2, 115, {p.heading_deg, 0, 0, 0, 0, 0, 0});
+        }
         current_heading = p.heading_deg;
       }
       // DO_GIMBAL_MANAGER_PITCHYAW (1000): pitch (positive up), yaw 0 relative to the vehicle

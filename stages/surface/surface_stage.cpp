@@ -72,8 +72,8 @@ void DeclareSurfaceOptions(Options& o) {
               "source up axis; auto = what the format declares, else a geometric guess");
   o.AddDouble("scale", 1.0, 1e-6, 1e6, "scale factor after the file's own units");
   o.AddString("crs", "", {}, "CRS of the source coordinates (e.g. EPSG:28992); '' = the file's");
-  o.AddString("lod", "highest", {},
-              "CityJSON level of detail: highest, or a LoD number (highest not above it)");
+  o.AddJson("lod", "highest",
+            "CityJSON level of detail: highest, or a LoD number such as 2.2 (highest not above it)");
   o.AddString("ground", "include", {"include", "exclude"},
               "exclude: no samples on ground/terrain faces (they stay in the mesh)");
   o.AddDouble("merge_tolerance", 0.001, 0, 10, "vertices closer than this (m) are merged");
@@ -89,7 +89,8 @@ SurfaceOptions SurfaceOptionsFrom(const Options& o) {
   s.up_axis = o.GetString("up_axis");
   s.scale = o.GetDouble("scale");
   s.crs = o.GetString("crs");
-  s.lod = o.GetString("lod");
+  const nlohmann::json& lod = o.Get("lod");
+  s.lod = lod.is_string() ? lod.get<std::string>() : lod.dump();
   if (s.lod != "highest") {
     char* end = nullptr;
     double v = std::strtod(s.lod.c_str(), &end);

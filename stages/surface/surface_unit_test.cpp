@@ -306,6 +306,14 @@ TEST(Stage, LodOptionIsChecked) {
   EXPECT_THROW(SurfaceOptionsFrom(o), UsageError);
   o.Set("lod", "2.2");
   EXPECT_EQ(SurfaceOptionsFrom(o).lod, "2.2");
+  o.Set("lod", 2.2);  // a YAML number
+  EXPECT_EQ(SurfaceOptionsFrom(o).lod, "2.2");
+  o.Parse({"--lod", "1"});
+  EXPECT_EQ(SurfaceOptionsFrom(o).lod, "1");
+  o.Parse({"--lod", "highest"});
+  EXPECT_EQ(SurfaceOptionsFrom(o).lod, "highest");
+  o.Set("lod", nlohmann::json::array({1}));
+  EXPECT_THROW(SurfaceOptionsFrom(o), UsageError);
 }
 
 }  // namespace

@@ -349,5 +349,38 @@ TEST(Stage, BadInputsGetClearErrors) {
   fs::remove_all(dir);
 }
 
+// Real dataset through the real stages (when they are built in the same build folder): every
+// solver's solution is feasible per the evaluator.
+TEST(Stage, SolutionsOnARealDatasetAreFeasible) {
+  const std::string bin = VIEWTOUR_BIN_DIR;
+  for (const char* exe : {"viewtour-surface", "viewtour-viewpoints", "viewtour-visibility", "viewtour-graph"})
+    if (!fs::exists(bin + "/" + exe)) GTEST_SKIP() << exe << " not built in " << bin;
+  const std::string mesh = std::string(VIEWTOUR_SHARED_DATASETS) + "/bag3d_multi_lod_10bldg/multi_lod.obj";
+  if (!fs::exists(mesh)) GTEST_SKIP() << mesh << " missing";
+  fs::path dir = TempDir() / "real";
+  fs::create_directories(dir);
+  Files f{(dir / "viewpoints.h5").string(), (dir / "visibility.h5").string(), (dir / "graph.h5").string()};
+  std::string surface = (dir / "surface.h5").string(), out;
+  ASSERT_EQ(RunCommand(bin + "/viewtour-surface --mesh " + mesh + " --output " + surface +
+                    " --sample_spacing 2 --log_level warn", &out), 0) << out;
+  ASSERT_EQ(RunCommand(bin + "/viewtour-viewpoints --surface " + surface + " --output " + f.vp +
+                    " --viewpoint_spacing 16 --max_viewpoints 60 --log_level warn", &out), 0) << out;
+  ASSERT_EQ(RunCommand(bin + "/viewtour-visibility --surface " + surface + " --viewpoints " + f.vp +
+                    " --output " + f.vis + " --log_level warn", &out), 0) << out;
+  ASSERT_EQ(RunCommand(bin + "/viewtour-graph --surface " + surface + " --viewpoints " + f.vp +
+                    " --output " + f.graph + " --log_level warn", &out), 0) << out;
+  const std::vector<std::string> runs = {"--solver greedy", "--solver ga --time_limit 3",
+                                         "--solver ga --preset paper --generations 15"};
+  for (size_t i = 0; i < runs.size(); ++i) {
+    std::string sol = (dir / ("s" + std::to_string(i) + ".h5")).string();
+    int rc = RunCommand(Args(f) + " " + runs[i] + " --log_level warn --output " + sol, &out);
+    if (rc == 3 && out.find("instance is infeasible") != std::string::npos) GTEST_SKIP() << out;
+    ASSERT_EQ(rc, 0) << runs[i] << ": " << out;
+    ASSERT_EQ(RunCommand(Args(f) + " --evaluate " + sol, &out), 0) << runs[i] << ": " << out;
+    EXPECT_NE(out.find("feasible: yes"), std::string::npos) << out;
+  }
+  fs::remove_all(dir);
+}
+
 }  // namespace
 }  // namespace viewtour

@@ -34,6 +34,7 @@ void GraphOptions::Check() const {
                      " is negative, expected metres >= 0");
   }
   if (start_links < 0) throw UsageError("--start_links: expected a count >= 0");
+  if (component_links < 0) throw UsageError("--component_links: expected a count >= 0");
   if (!(closure_max_detour >= 1)) {
     throw UsageError("--closure_max_detour: expected a factor >= 1");
   }
@@ -69,6 +70,9 @@ void DeclareGraphOptions(Options& o) {
               "metres every edge's straight segment keeps from the mesh");
   o.AddInt("start_links", 4, 0, 100000,
            "nearest collision-free viewpoints linked to the start at any distance");
+  o.AddInt("component_links", 2, 0, 16,
+           "layers of shortest collision-free links (any distance) joining separate groups of "
+           "viewpoints, e.g. scattered buildings; 0 = strict radius rule");
   o.AddJson("path_closure_radius", "auto",
             "metres; pairs within it that are not adjacent get their cheapest path as an edge; "
             "auto = 2 x adjacency_radius, 0 = strict adjacency");
@@ -122,6 +126,7 @@ GraphOptions GraphOptionsFrom(const Options& o) {
   g.path_closure_radius = RadiusOption(o, "path_closure_radius");
   g.clearance = o.GetDouble("clearance");
   g.start_links = o.GetInt("start_links");
+  g.component_links = o.GetInt("component_links");
   g.closure_max_detour = o.GetDouble("closure_max_detour");
   g.energy_model = o.GetString("energy_model");
   g.measured.c_h_j_per_m = o.GetDouble("c_h_j_per_m");
@@ -463,6 +468,115 @@ GraphData RunGraph(const GraphOptions& options, const SurfaceData& surface,
     }
   }
 
+  // 2b. Component links: groups of viewpoints farther apart than the radius (scattered
+  // buildings) are joined by their shortest collision-free segments, layer by layer (each layer a
+  // spanning forest over the components, endpoints not reused), so that a tour can go in on one
+  // link and come back on another.
+  uint64_t components_before = 0, component_links_added = 0;
+  if (options.component_links > 0 && n > 1) {
+    std::vector<uint32_t> comp(n, UINT32_MAX);
+    uint32_t num_comp = 0;
+    std::vector<uint32_t> stack;
+    for (size_t s0 = 0; s0 < n; ++s0) {
+      if (comp[s0] != UINT32_MAX) continue;
+      comp[s0] = num_comp;
+      stack.assign(1, uint32_t(s0));
+      while (!stack.empty()) {
+        uint32_t u = stack.back();
+        stack.pop_back();
+        for (uint32_t v : adj[u]) {
+          if (comp[v] == UINT32_MAX) comp[v] = num_comp, stack.push_back(v);
+        }
+      }
+      ++num_comp;
+    }
+    components_before = num_comp;
+    if (num_comp > 1) {
+      std::vector<uint32_t> comp_size(num_comp, 0);
+      for (size_t i = 0; i < n; ++i) ++comp_size[comp[i]];
+      uint32_t largest = uint32_t(
+          std::max_element(comp_size.begin(), comp_size.end()) - comp_size.begin());
+      Vec3 lo = P(0), hi = P(0);
+      for (size_t i = 1; i < n; ++i) lo = lo.cwiseMin(P(i)), hi = hi.cwiseMax(P(i));
+      double diag = (hi - lo).norm();
+      double cell = r_a > 0 ? r_a : std::max(median_spacing, 1.0);
+      PointGrid grid(pos, cell);
+      // Candidates: each viewpoint outside the largest component and its nearest viewpoints in
+      // other components (every pair has an end outside the largest component).
+      constexpr size_t kCandidates = 16;
+      std::vector<std::vector<std::pair<double, uint32_t>>> nearest(n);
+      tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 16),
+                        [&](const tbb::blocked_range<size_t>& r) {
+                          for (size_t i = r.begin(); i != r.end(); ++i) {
+                            if (comp[i] == largest) continue;
+                            auto& out = nearest[i];
+                            for (double radius = cell;; radius *= 2) {
+                              out.clear();
+                              grid.ForEachWithin(P(i), radius, [&](uint32_t j, double d2) {
+                                if (comp[j] != comp[i]) out.emplace_back(d2, j);
+                              });
+                              if (out.size() >= kCandidates || radius > 2 * diag) break;
+                            }
+                            size_t keep = std::min(out.size(), kCandidates);
+                            std::partial_sort(out.begin(), out.begin() + keep, out.end());
+                            out.resize(keep);
+                          }
+                        });
+      struct Candidate {
+        double d2;
+        uint32_t i, j;  // i < j
+        bool operator<(const Candidate& o) const {
+          return d2 != o.d2 ? d2 < o.d2 : (i != o.i ? i < o.i : j < o.j);
+        }
+        bool operator==(const Candidate& o) const { return i == o.i && j == o.j; }
+      };
+      std::vector<Candidate> candidates;
+      for (size_t i = 0; i < n; ++i) {
+        for (auto [d2, j] : nearest[i]) {
+          candidates.push_back({d2, std::min(uint32_t(i), j), std::max(uint32_t(i), j)});
+        }
+      }
+      std::vector<std::vector<std::pair<double, uint32_t>>>().swap(nearest);
+      std::sort(candidates.begin(), candidates.end());
+      candidates.erase(std::unique(candidates.begin(), candidates.end()), candidates.end());
+      std::vector<uint8_t> candidate_clear(candidates.size(), 0);
+      tbb::parallel_for(size_t(0), candidates.size(), [&](size_t k) {
+        candidate_clear[k] = clear_pair(candidates[k].i, candidates[k].j);
+      });
+      std::vector<uint8_t> endpoint_used(n, 0);
+      for (long long layer = 0; layer < options.component_links; ++layer) {
+        std::vector<uint32_t> parent(num_comp);
+        for (uint32_t c = 0; c < num_comp; ++c) parent[c] = c;
+        auto find = [&](uint32_t c) {
+          while (parent[c] != c) c = parent[c] = parent[parent[c]];
+          return c;
+        };
+        std::vector<uint32_t> used_now;
+        for (size_t k = 0; k < candidates.size(); ++k) {
+          const Candidate& c = candidates[k];
+          // A viewpoint alone in its group may carry several links (the tour passes through
+          // it); in a larger group each link needs its own end, or the group would hang on a
+          // single viewpoint.
+          auto reusable = [&](uint32_t v) { return !endpoint_used[v] || comp_size[comp[v]] == 1; };
+          if (!candidate_clear[k] || !reusable(c.i) || !reusable(c.j)) continue;
+          if (std::binary_search(adj[c.i].begin(), adj[c.i].end(), c.j)) continue;
+          uint32_t a = find(comp[c.i]), b = find(comp[c.j]);
+          if (a == b) continue;
+          parent[std::max(a, b)] = std::min(a, b);
+          adj[c.i].insert(std::lower_bound(adj[c.i].begin(), adj[c.i].end(), c.j), c.j);
+          adj[c.j].insert(std::lower_bound(adj[c.j].begin(), adj[c.j].end(), c.i), c.i);
+          used_now.push_back(c.i);
+          used_now.push_back(c.j);
+          ++component_links_added;
+        }
+        if (used_now.empty()) break;
+        for (uint32_t v : used_now) endpoint_used[v] = 1;
+      }
+      spdlog::info("{} separate groups of viewpoints; joined by {} component link(s)", num_comp,
+                   component_links_added);
+    }
+  }
+
   // 3. Keep what the start can reach and return from (directed, forward and backward search).
   std::vector<std::vector<uint32_t>> radj(n);
   for (size_t i = 0; i < n; ++i) {
@@ -679,6 +793,8 @@ GraphData RunGraph(const GraphOptions& options, const SurfaceData& surface,
       {"closure_pairs_over_detour", double(closure_pairs - closure_edges)},
       {"start_links", double(start_links)},
       {"start_links_beyond_radius", double(start_links_new)},
+      {"components", double(components_before)},
+      {"component_links", double(component_links_added)},
       {"pairs_tested", double(pairs_tested)},
       {"pairs_clear", double(pairs_clear)},
       {"tight_viewpoints", double(tight)},

@@ -20,6 +20,10 @@ struct GraphOptions {
   std::optional<double> adjacency_radius;
   double clearance = 3.0;     // m, every edge's segment keeps this distance from the mesh
   long long start_links = 4;  // nearest collision-free viewpoints linked to the start
+  // Layers of links that join the connected components of the adjacency (scattered buildings):
+  // each layer is a spanning forest of the shortest collision-free segments between components,
+  // at any distance, with endpoints unused by earlier layers. 0 = SPEC's strict radius rule.
+  long long component_links = 2;
   // Metres; unset = auto: 2 × adjacency_radius. 0 = the paper's strict adjacency.
   std::optional<double> path_closure_radius;
   // A closure edge is added only if its cheapest path costs at most this many times the

@@ -78,6 +78,7 @@ GraphOptions StrictOptions(double radius, double clearance) {
   o.clearance = clearance;
   o.path_closure_radius = 0.0;
   o.start_links = 0;
+  o.component_links = 0;
   return o;
 }
 
@@ -240,6 +241,43 @@ TEST(RunGraph, StartCloserToTheGroundThanTheClearanceStillGetsEdges) {
   EXPECT_EQ(low.stats.at("tight_viewpoints"), 0);
 }
 
+TEST(RunGraph, ComponentLinksJoinScatteredBuildings) {
+  Mesh m;
+  m.AddBox(Vec3(-10, -10, 0), Vec3(10, 10, 20));
+  m.AddBox(Vec3(190, -10, 0), Vec3(210, 10, 20));
+  // A ring of viewpoints round each building, 200 m apart: far beyond the radius.
+  std::vector<Vec3> points;
+  for (double cx : {0.0, 200.0}) {
+    for (int k = 0; k < 8; ++k) {
+      double a = k * M_PI / 4;
+      points.emplace_back(cx + 18 * std::cos(a), 18 * std::sin(a), 15);
+    }
+  }
+  GraphOptions o = StrictOptions(16, 3.0);
+  GraphData strict = RunGraph(o, m.surface, MakeViewpoints(points));
+  EXPECT_EQ(strict.stats.at("dropped"), 8);  // the SPEC's radius rule loses the second building
+  o.component_links = 2;
+  GraphData g = RunGraph(o, m.surface, MakeViewpoints(points));
+  EXPECT_EQ(g.stats.at("dropped"), 0);
+  EXPECT_EQ(g.stats.at("components"), 2);
+  EXPECT_EQ(g.stats.at("component_links"), 2);
+  // Two links facing each other (the shortest: 0° ring point of the first building to the 180°
+  // one of the second, then the next shortest with unused ends), both directions.
+  std::vector<std::pair<uint32_t, uint32_t>> links;
+  for (uint32_t i = 0; i < 8; ++i) {
+    for (uint64_t e = g.src_ptr[i]; e < g.src_ptr[i + 1]; ++e) {
+      if (g.dst[e] >= 8) {
+        links.emplace_back(i, g.dst[e]);
+        EXPECT_GE(FindEdge(g, g.dst[e], i), 0);
+      }
+    }
+  }
+  ASSERT_EQ(links.size(), 2u);
+  EXPECT_EQ(links[0], std::make_pair(0u, 12u));
+  EXPECT_NE(links[1].first, links[0].first);
+  EXPECT_NE(links[1].second, links[0].second);
+}
+
 // --- closure ----------------------------------------------------------------------------------
 
 // The wall at x = 0 between A (0) and B (1); the way round: A - C - D - B.
@@ -325,6 +363,7 @@ TEST(RunGraph, ViewpointWalledOffFromTheStartIsDropped) {
   v.mandatory = {0, 3};
   GraphOptions o = StrictOptions(30, 2.0);
   o.start_links = 3;
+  o.component_links = 2;  // no collision-free link at any distance gets into the box
   o.path_closure_radius = std::nullopt;  // auto
   GraphData g = RunGraph(o, m.surface, v);
   ASSERT_EQ(g.kept.size(), 5u);

@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <cstring>
 #include <fstream>
 #include <limits>
 #include <sstream>
@@ -27,20 +29,6 @@ std::ofstream OpenOut(const std::string& path) {
 void CloseOut(std::ofstream& out, const std::string& path) {
   out.flush();
   if (!out) throw Error(path + ": write failed");
-}
-
-std::string XmlEscape(const std::string& s) {
-  std::string r;
-  for (char c : s) {
-    switch (c) {
-      case '&': r += "&amp;"; break;
-      case '<': r += "&lt;"; break;
-      case '>': r += "&gt;"; break;
-      case '"': r += "&quot;"; break;
-      default: r += c;
-    }
-  }
-  return r;
 }
 
 double HoldSeconds(const ExportContext& ctx, const FlightWaypoint& w) {

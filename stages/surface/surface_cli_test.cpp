@@ -129,6 +129,15 @@ TEST_F(SurfaceCli, OutputFolderThatCannotBeWritten) {
   RunResult missing = Run("--mesh " + Path("cube.obj") + " --output " + Path("no/dir/s.h5"));
   EXPECT_EQ(missing.code, kExitBadInput) << missing.output;
   EXPECT_NE(missing.output.find("does not exist"), std::string::npos) << missing.output;
+  EXPECT_FALSE(fs::exists(Path("no")));
+  // A path through a regular file.
+  RunResult through = Run("--mesh " + Path("cube.obj") + " --output " + Path("cube.obj/s.h5"));
+  EXPECT_EQ(through.code, kExitBadInput) << through.output;
+  EXPECT_NE(through.output.find("is not a folder"), std::string::npos) << through.output;
+}
+
+TEST_F(SurfaceCli, ReadOnlyOutputFolder) {
+  Write("cube.obj", kCube);
   if (geteuid() == 0) GTEST_SKIP() << "root can write into a read-only folder";
   fs::create_directories(dir_ / "locked");
   fs::permissions(dir_ / "locked", fs::perms::owner_read | fs::perms::owner_exec);

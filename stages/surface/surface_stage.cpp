@@ -48,8 +48,11 @@ void CheckOutputWritable(const std::string& output) {
   fs::path dir = fs::path(output).parent_path();
   if (dir.empty()) dir = ".";
   std::error_code ec;
-  if (!fs::is_directory(dir, ec)) {
+  if (!fs::exists(dir, ec)) {
     throw InputError(output + ": output folder " + dir.string() + " does not exist");
+  }
+  if (!fs::is_directory(dir, ec)) {
+    throw InputError(output + ": " + dir.string() + " is not a folder, expected an output folder");
   }
   if (access(dir.c_str(), W_OK) != 0) {
     throw InputError(output + ": output folder " + dir.string() + " is not writable");

@@ -21,11 +21,11 @@ datasets:
 # City-tile options: coarser than the single-building defaults so that a 0.5 km^2 tile plans in
 # a few minutes on 2 cores (tools/bench-pipeline prints the figures).
 surface:
-  sample_spacing: 3.0     # m between surface samples
+  sample_spacing: 2.5     # m between surface samples
   ground: exclude         # terrain is not a photogrammetry target
 viewpoints:
   target_gsd_cm: 1.5      # standoff about 55 m with this camera
-  viewpoint_spacing: 25.0 # m between candidates
+  viewpoint_spacing: 20.0 # m between candidates
   max_viewpoints: 2000
 visibility: {}
 graph: {}

@@ -421,7 +421,7 @@ int Main(int argc, char** argv) {
   std::vector<std::string> stages = PlanStages(catalog, a.until);
   if (a.command == "exec-stage") {
     Engine engine(p, catalog, stages);
-    return ExecStage(engine, a.dataset, a.stage, Forced(a, a.stage) || !a.force.empty(),
+    return ExecStage(engine, a.dataset, a.stage, Forced(a, a.stage),
                      a.threads, a.chunk, a.chunks, a.merge_chunks);
   }
   std::vector<std::string> datasets = SelectedDatasets(p, a);

@@ -405,6 +405,10 @@ TEST_F(RunnerTest, SlurmScriptWritesOneJobPerStaleStageWithAfterokDependencies) 
             std::string::npos)
       << submit;
   EXPECT_EQ(submit.find("j_a_surface="), std::string::npos) << submit;
+  Result forced = Viewtour("slurm-script jobs2 --datasets a --force surface");
+  ASSERT_EQ(forced.rc, 0) << forced.out;
+  std::string surface = Read(dir_ / "jobs2" / "a.surface.sbatch");
+  EXPECT_NE(surface.find("--stage surface --force surface --threads"), std::string::npos) << surface;
 }
 
 // The real stages on the bundled demo scene (skipped until all six are built).

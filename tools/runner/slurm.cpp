@@ -124,7 +124,7 @@ SlurmPlan WriteSlurmScripts(Engine& engine, const std::vector<std::string>& data
                            " --dataset \"$dataset\" --stage " + stage;
       if (!stages_dir_arg.empty()) common += " --stages_dir " + ShellQuote(stages_dir_arg);
       for (const auto& set : p.set_overrides) common += " --set " + ShellQuote(set);
-      if (forced(stage)) common += " --force";
+      if (forced(stage)) common += " --force " + stage;
       common += " --threads \"${SLURM_CPUS_PER_TASK:-0}\"";
       auto write_job = [&](const std::string& kind, const std::string& command,
                            const std::vector<std::string>& deps, int tasks, int per_dataset) {

@@ -10,6 +10,7 @@
 #include <cmath>
 #include <limits>
 #include <queue>
+#include <unordered_map>
 
 #include "common/error.h"
 #include "common/log.h"
@@ -501,27 +502,7 @@ GraphData RunGraph(const GraphOptions& options, const SurfaceData& surface,
       double diag = (hi - lo).norm();
       double cell = r_a > 0 ? r_a : std::max(median_spacing, 1.0);
       PointGrid grid(pos, cell);
-      // Candidates: each viewpoint outside the largest component and its nearest viewpoints in
-      // other components (every pair has an end outside the largest component).
       constexpr size_t kCandidates = 16;
-      std::vector<std::vector<std::pair<double, uint32_t>>> nearest(n);
-      tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 16),
-                        [&](const tbb::blocked_range<size_t>& r) {
-                          for (size_t i = r.begin(); i != r.end(); ++i) {
-                            if (comp[i] == largest) continue;
-                            auto& out = nearest[i];
-                            for (double radius = cell;; radius *= 2) {
-                              out.clear();
-                              grid.ForEachWithin(P(i), radius, [&](uint32_t j, double d2) {
-                                if (comp[j] != comp[i]) out.emplace_back(d2, j);
-                              });
-                              if (out.size() >= kCandidates || radius > 2 * diag) break;
-                            }
-                            size_t keep = std::min(out.size(), kCandidates);
-                            std::partial_sort(out.begin(), out.begin() + keep, out.end());
-                            out.resize(keep);
-                          }
-                        });
       struct Candidate {
         double d2;
         uint32_t i, j;  // i < j
@@ -530,20 +511,14 @@ GraphData RunGraph(const GraphOptions& options, const SurfaceData& surface,
         }
         bool operator==(const Candidate& o) const { return i == o.i && j == o.j; }
       };
-      std::vector<Candidate> candidates;
-      for (size_t i = 0; i < n; ++i) {
-        for (auto [d2, j] : nearest[i]) {
-          candidates.push_back({d2, std::min(uint32_t(i), j), std::max(uint32_t(i), j)});
-        }
-      }
-      std::vector<std::vector<std::pair<double, uint32_t>>>().swap(nearest);
-      std::sort(candidates.begin(), candidates.end());
-      candidates.erase(std::unique(candidates.begin(), candidates.end()), candidates.end());
-      std::vector<uint8_t> candidate_clear(candidates.size(), 0);
-      tbb::parallel_for(size_t(0), candidates.size(), [&](size_t k) {
-        candidate_clear[k] = clear_pair(candidates[k].i, candidates[k].j);
-      });
+      std::unordered_map<uint64_t, uint8_t> clear_cache;  // i * n + j (i < j) -> segment clear
       std::vector<uint8_t> endpoint_used(n, 0);
+      // A viewpoint alone in its group may carry several links (the tour passes through it);
+      // in a larger group each layer's links need ends of their own, or the group would hang
+      // on a single viewpoint.
+      auto reusable = [&](uint32_t v) { return !endpoint_used[v] || comp_size[comp[v]] == 1; };
+      std::vector<uint32_t> label(n);
+      std::vector<std::vector<std::pair<double, uint32_t>>> nearest(n);
       for (long long layer = 0; layer < options.component_links; ++layer) {
         std::vector<uint32_t> parent(num_comp);
         for (uint32_t c = 0; c < num_comp; ++c) parent[c] = c;
@@ -552,22 +527,67 @@ GraphData RunGraph(const GraphOptions& options, const SurfaceData& surface,
           return c;
         };
         std::vector<uint32_t> used_now;
-        for (size_t k = 0; k < candidates.size(); ++k) {
-          const Candidate& c = candidates[k];
-          // A viewpoint alone in its group may carry several links (the tour passes through
-          // it); in a larger group each link needs its own end, or the group would hang on a
-          // single viewpoint.
-          auto reusable = [&](uint32_t v) { return !endpoint_used[v] || comp_size[comp[v]] == 1; };
-          if (!candidate_clear[k] || !reusable(c.i) || !reusable(c.j)) continue;
-          if (std::binary_search(adj[c.i].begin(), adj[c.i].end(), c.j)) continue;
-          uint32_t a = find(comp[c.i]), b = find(comp[c.j]);
-          if (a == b) continue;
-          parent[std::max(a, b)] = std::min(a, b);
-          adj[c.i].insert(std::lower_bound(adj[c.i].begin(), adj[c.i].end(), c.j), c.j);
-          adj[c.j].insert(std::lower_bound(adj[c.j].begin(), adj[c.j].end(), c.i), c.i);
-          used_now.push_back(c.i);
-          used_now.push_back(c.j);
-          ++component_links_added;
+        // Borůvka-like rounds: every group still apart proposes its nearest viewpoints in other
+        // groups; the proposals are taken shortest first (Kruskal); repeat until one group is
+        // left or no proposal is clear.
+        for (int round = 0; round < 64; ++round) {
+          for (size_t i = 0; i < n; ++i) label[i] = find(comp[i]);
+          std::vector<uint32_t> label_size(num_comp, 0);
+          for (size_t i = 0; i < n; ++i) ++label_size[label[i]];
+          uint32_t big = uint32_t(std::max_element(label_size.begin(), label_size.end()) -
+                                  label_size.begin());
+          if (label_size[big] == n) break;
+          tbb::parallel_for(
+              tbb::blocked_range<size_t>(0, n, 16), [&](const tbb::blocked_range<size_t>& r) {
+                for (size_t i = r.begin(); i != r.end(); ++i) {
+                  auto& out = nearest[i];
+                  out.clear();
+                  if (label[i] == big || !reusable(uint32_t(i))) continue;
+                  for (double radius = cell;; radius *= 2) {
+                    out.clear();
+                    grid.ForEachWithin(P(i), radius, [&](uint32_t j, double d2) {
+                      if (label[j] != label[i] && reusable(j)) out.emplace_back(d2, j);
+                    });
+                    if (out.size() >= kCandidates || radius > 2 * diag) break;
+                  }
+                  size_t keep = std::min(out.size(), kCandidates);
+                  std::partial_sort(out.begin(), out.begin() + keep, out.end());
+                  out.resize(keep);
+                }
+              });
+          std::vector<Candidate> candidates;
+          for (size_t i = 0; i < n; ++i) {
+            for (auto [d2, j] : nearest[i]) {
+              candidates.push_back({d2, std::min(uint32_t(i), j), std::max(uint32_t(i), j)});
+            }
+          }
+          std::sort(candidates.begin(), candidates.end());
+          candidates.erase(std::unique(candidates.begin(), candidates.end()), candidates.end());
+          auto key = [&](const Candidate& c) { return uint64_t(c.i) * n + c.j; };
+          std::vector<size_t> todo;
+          for (size_t k = 0; k < candidates.size(); ++k) {
+            if (!clear_cache.count(key(candidates[k]))) todo.push_back(k);
+          }
+          std::vector<uint8_t> result(todo.size(), 0);
+          tbb::parallel_for(size_t(0), todo.size(), [&](size_t t) {
+            result[t] = clear_pair(candidates[todo[t]].i, candidates[todo[t]].j);
+          });
+          for (size_t t = 0; t < todo.size(); ++t) clear_cache[key(candidates[todo[t]])] = result[t];
+          size_t added = 0;
+          for (const Candidate& c : candidates) {
+            if (!clear_cache[key(c)]) continue;
+            if (std::binary_search(adj[c.i].begin(), adj[c.i].end(), c.j)) continue;
+            uint32_t a = find(comp[c.i]), b = find(comp[c.j]);
+            if (a == b) continue;
+            parent[std::max(a, b)] = std::min(a, b);
+            adj[c.i].insert(std::lower_bound(adj[c.i].begin(), adj[c.i].end(), c.j), c.j);
+            adj[c.j].insert(std::lower_bound(adj[c.j].begin(), adj[c.j].end(), c.i), c.i);
+            used_now.push_back(c.i);
+            used_now.push_back(c.j);
+            ++component_links_added;
+            ++added;
+          }
+          if (added == 0) break;
         }
         if (used_now.empty()) break;
         for (uint32_t v : used_now) endpoint_used[v] = 1;

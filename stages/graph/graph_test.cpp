@@ -274,6 +274,12 @@ TEST(RunGraph, ComponentLinksJoinScatteredBuildings) {
   }
   ASSERT_EQ(links.size(), 2u);
   EXPECT_EQ(links[0], std::make_pair(0u, 12u));
+  {
+    tbb::global_control one(tbb::global_control::max_allowed_parallelism, 1);
+    GraphData serial = RunGraph(o, m.surface, MakeViewpoints(points));
+    EXPECT_EQ(serial.dst, g.dst);
+    EXPECT_EQ(serial.energy, g.energy);
+  }
   EXPECT_NE(links[1].first, links[0].first);
   EXPECT_NE(links[1].second, links[0].second);
 }

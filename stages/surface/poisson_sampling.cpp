@@ -204,9 +204,10 @@ PoissonResult PoissonDiskSample(const std::vector<double>& vertices,
   }
   const uint64_t n_random_total = random_begin[num_faces];
   const uint64_t n_total = n_random_total + fill_begin[num_faces];
-  if (n_total >= std::numeric_limits<uint32_t>::max()) {
+  // 24 bytes per candidate: refuse what would need more than ~12 GB rather than die.
+  if (n_total >= std::numeric_limits<uint32_t>::max() || n_total > 500000000ULL) {
     throw UsageError("--sample_spacing: " + std::to_string(r) + " m needs " +
-                     std::to_string(n_total) + " candidates, more than 4e9; use a larger spacing");
+                     std::to_string(n_total) + " candidates, more than 5e8; use a larger spacing");
   }
   result.candidates = n_random_total;
   result.fill_candidates = n_total - n_random_total;

@@ -8,6 +8,7 @@
 
 #include "common/error.h"
 #include "stages/surface/surface_stage.h"
+#include "stages/surface/test_util.h"
 
 namespace viewtour {
 namespace {
@@ -186,6 +187,23 @@ TEST(SurfaceDatasets, DenHaagTileKeepsItsCrsAndTagsTheTerrain) {
   EXPECT_GT(ground, 1000);
   EXPECT_LT(ground, d.num_faces());
   EXPECT_GT(TopSurfaceUpFraction(d), 0.9);
+  // The sampling guarantees hold on the real tile too.
+  EXPECT_GE(testing::MinPairDistance(d.points, 4.0), 4.0);
+  std::vector<uint8_t> sampled(d.num_faces(), 1);
+  for (size_t f = 0; f < d.num_faces(); ++f) {
+    const double* a = &d.vertices[3 * d.faces[3 * f]];
+    const double* b = &d.vertices[3 * d.faces[3 * f + 1]];
+    const double* c = &d.vertices[3 * d.faces[3 * f + 2]];
+    double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]}, v[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+    double n[3] = {u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]};
+    sampled[f] = n[2] / std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]) >= -std::cos(10 * M_PI / 180);
+  }
+  testing::PointGrid grid(d.points, 4.0);
+  auto probes = testing::RandomSurfacePoints(d.vertices, d.faces, 5000, 11, sampled);
+  double worst = 0;
+  for (size_t i = 0; i < probes.size(); i += 3) worst = std::max(worst, grid.Nearest(&probes[i]));
+  std::cout << "Den Haag at 4 m: worst coverage distance " << worst / 4 << " r\n";
+  EXPECT_LE(worst, 1.5 * 4.0);
 
   SurfaceOptions o;
   o.exclude_ground = true;

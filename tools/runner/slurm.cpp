@@ -237,13 +237,26 @@ int SubmitAndMaybeWait(Engine& engine, const SlurmPlan& plan, bool wait) {
     return 1;
   }
   if (!wait) return 0;
-  std::string list;
-  for (const auto& i : ids) list += (list.empty() ? "" : ",") + i;
+  // Poll every queued job and filter here: `squeue -j LIST` fails as a whole once one of the
+  // ids has been purged (MinJobAge), and pending arrays show as 12_[0-3].
+  std::set<std::string> base_ids;
+  for (const auto& i : ids) base_ids.insert(i.substr(0, i.find('_')));
+  int failures = 0;
   while (true) {
-    ProcessResult q = RunCapture({"squeue", "-h", "-o", "%i", "-t", "PD,R,CG,CF,S", "-j", list},
-                                 "/dev/null");
-    bool empty = q.output.find_first_not_of(" \n\t") == std::string::npos;
-    if (empty) break;
+    ProcessResult q = RunCapture({"squeue", "-h", "-o", "%i", "-t", "PD,R,CG,CF,S"}, "/dev/null");
+    if (q.exit_code != 0) {
+      if (++failures >= 10) {
+        std::fprintf(stderr, "viewtour: squeue keeps failing; stopped waiting\n");
+        break;
+      }
+    } else {
+      failures = 0;
+      bool ours = false;
+      std::istringstream queued(q.output);
+      std::string id;
+      while (queued >> id) ours = ours || base_ids.count(id.substr(0, id.find('_')));
+      if (!ours) break;
+    }
     std::this_thread::sleep_for(std::chrono::seconds(engine.pipeline().slurm.poll_seconds));
   }
   int status = 0;

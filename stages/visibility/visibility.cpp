@@ -32,6 +32,12 @@ struct SampleGrid {
   int nx = 1, ny = 1, nz = 1;
   std::vector<uint32_t> cell_ptr;  // nx·ny·nz + 1
   std::vector<uint32_t> samples;
+  // The samples' data in cell order, so a viewpoint's scan reads memory sequentially.
+  struct Packed {
+    double x, y, z;
+    double nx, ny, nz;  // unit normal
+  };
+  std::vector<Packed> packed;
 
   SampleGrid(const std::vector<double>& points, double cell_hint) {
     size_t m = points.size() / 3;
@@ -61,6 +67,15 @@ struct SampleGrid {
     samples.resize(m);
     std::vector<uint32_t> fill(cell_ptr.begin(), cell_ptr.end() - 1);
     for (size_t l = 0; l < m; ++l) samples[fill[cell_of[l]]++] = uint32_t(l);
+  }
+  void Pack(const std::vector<double>& points, const std::vector<float>& normals) {
+    packed.resize(samples.size());
+    for (size_t j = 0; j < samples.size(); ++j) {
+      size_t l = samples[j];
+      Eigen::Vector3d n(normals[3 * l], normals[3 * l + 1], normals[3 * l + 2]);
+      n.normalize();
+      packed[j] = {points[3 * l], points[3 * l + 1], points[3 * l + 2], n.x(), n.y(), n.z()};
+    }
   }
 };
 
@@ -256,6 +271,7 @@ CoverageChunk ComputeCoverage(const VisibilityOptions& opt, const SurfaceData& s
 
   EmbreeScene scene(surface.vertices, surface.faces);
   SampleGrid grid(surface.points, std::max(max_distance / 2, 1.0));
+  grid.Pack(surface.points, surface.normals);
   const std::vector<CameraAxes> axes = AxesOf(vp);
   const double tan_h = (1 - opt.frame_margin) * std::tan(vp.camera.hfov_deg() * kDeg / 2);
   const double tan_v = (1 - opt.frame_margin) * std::tan(vp.camera.vfov_deg() * kDeg / 2);
@@ -302,12 +318,12 @@ CoverageChunk ComputeCoverage(const VisibilityOptions& opt, const SurfaceData& s
             size_t cell = (size_t(iz) * grid.ny + iy) * grid.nx + ix;
             for (uint32_t j = grid.cell_ptr[cell]; j < grid.cell_ptr[cell + 1]; ++j) {
               const uint32_t l = grid.samples[j];
-              const Eigen::Vector3d w(surface.points[3 * l], surface.points[3 * l + 1], surface.points[3 * l + 2]);
+              const SampleGrid::Packed& ps = grid.packed[j];
+              const Eigen::Vector3d w(ps.x, ps.y, ps.z);
               const Eigen::Vector3d t = v - w;
               const double d2 = t.squaredNorm();
               if (d2 > max2 || d2 < min2 || d2 <= 0) continue;
-              Eigen::Vector3d nrm(surface.normals[3 * l], surface.normals[3 * l + 1], surface.normals[3 * l + 2]);
-              nrm.normalize();
+              const Eigen::Vector3d nrm(ps.nx, ps.ny, ps.nz);
               const double dist = std::sqrt(d2);
               const Eigen::Vector3d c = t / dist;
               const double cos_n = nrm.dot(c);

@@ -32,7 +32,7 @@ graph:
 optimize:
   solver: ga
   seed: 1
-  time_limit: 5
+  time_limit: 10       # s (the GA stops after the generation that passes it)
 
 export:
   formats: all

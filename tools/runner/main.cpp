@@ -132,6 +132,13 @@ Args ParseArgs(int argc, char** argv) {
     throw UsageError("--executor: '" + a.executor + "', expected local or slurm");
   }
   if (a.jobs < 0) throw UsageError("-j: expected a positive number");
+  for (const auto& f : a.force) {
+    if (f != "all" && std::find(StageOrder().begin(), StageOrder().end(), f) == StageOrder().end()) {
+      throw UsageError("--force " + f +
+                       ": unknown stage, expected surface, viewpoints, visibility, graph, "
+                       "optimize, export or all");
+    }
+  }
   return a;
 }
 

@@ -277,7 +277,8 @@ int SubmitAndMaybeWait(Engine& engine, const SlurmPlan& plan, bool wait) {
                   st.failure.value("log", "").c_str());
       status = 1;
     } else {
-      std::printf("%-12s %-11s not run  (Slurm job %s did not run it: an upstream job failed or it was cancelled; %s/logs)\n",
+      std::printf("%-12s %-11s not run  (Slurm job %s did not run it: an upstream job failed "
+                  "or it was cancelled; %s/logs)\n",
                   d.name.c_str(), job.stage.c_str(), job_of[k].c_str(), plan.dir.c_str());
       status = 1;
     }

@@ -73,12 +73,18 @@ class Grid {
       if (c[a] < 0 || c[a] >= n_[a]) return false;
     return true;
   }
-  uint64_t Key(const std::array<int64_t, 3>& c) const {
-    int64_t bx = c[0] >> 3, by = c[1] >> 3, bz = c[2] >> 3;
+  // colour * blocks + block index, or -1 outside the grid.
+  int64_t BlockKey(int64_t bx, int64_t by, int64_t bz) const {
+    if (bx < 0 || by < 0 || bz < 0 || bx >= nb_[0] || by >= nb_[1] || bz >= nb_[2]) return -1;
     uint64_t colour = (bx & 1) + 2 * (by & 1) + 4 * (bz & 1);
     uint64_t block = static_cast<uint64_t>(bx + nb_[0] * (by + nb_[1] * bz));
-    uint64_t inner = (c[0] & 7) + 8 * ((c[1] & 7) + 8 * (c[2] & 7));
-    return ((colour * num_blocks_ + block) << 9) | inner;
+    return static_cast<int64_t>(colour * num_blocks_ + block);
+  }
+  static uint64_t Inner(const std::array<int64_t, 3>& c) {
+    return (c[0] & 7) + 8 * ((c[1] & 7) + 8 * (c[2] & 7));
+  }
+  uint64_t Key(const std::array<int64_t, 3>& c) const {
+    return (static_cast<uint64_t>(BlockKey(c[0] >> 3, c[1] >> 3, c[2] >> 3)) << 9) | Inner(c);
   }
   std::array<int64_t, 3> Decode(uint64_t key) const {
     uint64_t inner = key & 511, rest = key >> 9;
@@ -98,26 +104,24 @@ class Grid {
   uint64_t num_blocks_;
 };
 
-// Open-addressing hash map cell key -> cell index. The slot is a hash of the block plus the
-// cell's index inside the block, so the cells of one block (and most neighbour look-ups) fall
-// in a few cache lines.
-class CellIndex {
+// Open-addressing hash map block key -> block index (load <= 1/4, so probes stay short).
+class BlockIndex {
  public:
-  explicit CellIndex(const std::vector<Cell>& cells) {
+  explicit BlockIndex(const std::vector<uint64_t>& keys) {
     size_t cap = 16;
-    while (cap < cells.size() * 2) cap <<= 1;
+    while (cap < keys.size() * 4) cap <<= 1;
     mask_ = cap - 1;
     keys_.assign(cap, kEmpty);
     values_.resize(cap);
-    for (uint32_t i = 0; i < cells.size(); ++i) {
-      size_t h = Slot(cells[i].key);
+    for (uint32_t i = 0; i < keys.size(); ++i) {
+      size_t h = SplitMix64(keys[i]) & mask_;
       while (keys_[h] != kEmpty) h = (h + 1) & mask_;
-      keys_[h] = cells[i].key;
+      keys_[h] = keys[i];
       values_[h] = i;
     }
   }
   int64_t Find(uint64_t key) const {
-    size_t h = Slot(key);
+    size_t h = SplitMix64(key) & mask_;
     while (keys_[h] != kEmpty) {
       if (keys_[h] == key) return values_[h];
       h = (h + 1) & mask_;
@@ -126,7 +130,6 @@ class CellIndex {
   }
 
  private:
-  size_t Slot(uint64_t key) const { return (SplitMix64(key >> 9) + (key & 511)) & mask_; }
   static constexpr uint64_t kEmpty = std::numeric_limits<uint64_t>::max();
   size_t mask_;
   std::vector<uint64_t> keys_;
@@ -270,7 +273,6 @@ PoissonResult PoissonDiskSample(const std::vector<double>& vertices,
     cells.push_back({candidates[i].key, i, j, 0});
     i = j;
   }
-  CellIndex index(cells);
   spdlog::debug("poisson: sorted, {} cells, {:.2f} s", cells.size(), Seconds(start));
   // Blocks (runs of cells sharing key >> 9), grouped by colour.
   std::vector<uint32_t> block_begin;
@@ -278,6 +280,28 @@ PoissonResult PoissonDiskSample(const std::vector<double>& vertices,
     if (i == 0 || (cells[i].key >> 9) != (cells[i - 1].key >> 9)) block_begin.push_back(i);
   }
   block_begin.push_back(static_cast<uint32_t>(cells.size()));
+  // Per block: its key and a 512-bit mask of the cells present; a cell's index is the block's
+  // first cell plus the number of present cells before it.
+  const size_t num_blocks = block_begin.size() - 1;
+  std::vector<uint64_t> block_key(num_blocks);
+  std::vector<std::array<uint64_t, 8>> block_mask(num_blocks);
+  for (size_t b = 0; b < num_blocks; ++b) {
+    block_key[b] = cells[block_begin[b]].key >> 9;
+    block_mask[b].fill(0);
+    for (uint32_t ci = block_begin[b]; ci < block_begin[b + 1]; ++ci) {
+      uint64_t inner = cells[ci].key & 511;
+      block_mask[b][inner >> 6] |= uint64_t{1} << (inner & 63);
+    }
+  }
+  BlockIndex block_index(block_key);
+  auto cell_in_block = [&](int64_t b, uint64_t inner) -> int64_t {
+    const auto& m = block_mask[b];
+    uint64_t word = inner >> 6, bit = inner & 63;
+    if (!((m[word] >> bit) & 1)) return -1;
+    int64_t before = __builtin_popcountll(m[word] & ((uint64_t{1} << bit) - 1));
+    for (uint64_t w = 0; w < word; ++w) before += __builtin_popcountll(m[w]);
+    return block_begin[b] + before;
+  };
   std::array<size_t, 9> colour_begin{};
   {
     size_t b = 0;
@@ -291,7 +315,8 @@ PoissonResult PoissonDiskSample(const std::vector<double>& vertices,
   // A small margin so that the float test still guarantees >= r in double.
   const float r2 = static_cast<float>(r * r * (1 + 4e-6));
   const float rf = static_cast<float>(r);
-  auto process_cell = [&](uint32_t ci) {
+  // nb[27]: the block indices around this cell's block ((dz+1)*9 + (dy+1)*3 + dx+1), -1 = none.
+  auto process_cell = [&](uint32_t ci, const int64_t* nb, const std::array<int64_t, 3>& bc) {
     Cell& cell = cells[ci];
     auto c = grid.Decode(cell.key);
     // Neighbouring cells holding kept samples, with their corner offsets relative to this one.
@@ -305,8 +330,11 @@ PoissonResult PoissonDiskSample(const std::vector<double>& vertices,
       for (int dy = -1; dy <= 1; ++dy)
         for (int dx = -1; dx <= 1; ++dx) {
           std::array<int64_t, 3> n{c[0] + dx, c[1] + dy, c[2] + dz};
-          if ((dx == 0 && dy == 0 && dz == 0) || !grid.Inside(n)) continue;
-          int64_t ni = index.Find(grid.Key(n));
+          if (dx == 0 && dy == 0 && dz == 0) continue;
+          int64_t b = nb[((n[2] >> 3) - bc[2] + 1) * 9 + ((n[1] >> 3) - bc[1] + 1) * 3 +
+                         ((n[0] >> 3) - bc[0] + 1)];
+          if (b < 0) continue;
+          int64_t ni = cell_in_block(b, Grid::Inner(n));
           if (ni < 0) continue;
           neighbours[count] = ni;
           shift[count][0] = dx * rf, shift[count][1] = dy * rf, shift[count][2] = dz * rf;
@@ -337,8 +365,18 @@ PoissonResult PoissonDiskSample(const std::vector<double>& vertices,
   for (int colour = 0; colour < 8; ++colour) {
     tbb::parallel_for(tbb::blocked_range<size_t>(colour_begin[colour], colour_begin[colour + 1]),
                       [&](const tbb::blocked_range<size_t>& range) {
-      for (size_t b = range.begin(); b != range.end(); ++b)
-        for (uint32_t ci = block_begin[b]; ci < block_begin[b + 1]; ++ci) process_cell(ci);
+      for (size_t b = range.begin(); b != range.end(); ++b) {
+        auto c0 = grid.Decode(block_key[b] << 9);
+        std::array<int64_t, 3> bc{c0[0] >> 3, c0[1] >> 3, c0[2] >> 3};
+        int64_t nb[27];
+        for (int dz = -1; dz <= 1; ++dz)
+          for (int dy = -1; dy <= 1; ++dy)
+            for (int dx = -1; dx <= 1; ++dx) {
+              int64_t key = grid.BlockKey(bc[0] + dx, bc[1] + dy, bc[2] + dz);
+              nb[(dz + 1) * 9 + (dy + 1) * 3 + dx + 1] = key < 0 ? -1 : block_index.Find(key);
+            }
+        for (uint32_t ci = block_begin[b]; ci < block_begin[b + 1]; ++ci) process_cell(ci, nb, bc);
+      }
     });
   }
 

@@ -273,6 +273,14 @@ CoverageChunk ComputeCoverage(const VisibilityOptions& opt, const SurfaceData& s
   SampleGrid grid(surface.points, std::max(max_distance / 2, 1.0));
   grid.Pack(surface.points, surface.normals);
   const std::vector<CameraAxes> axes = AxesOf(vp);
+  // The axes as structure-of-arrays, padded to 64, for a branch-free (vectorizable) frame test.
+  alignas(64) double dx[64] = {}, dy[64] = {}, dz[64] = {}, rx[64] = {}, ry[64] = {}, rz[64] = {},
+                     ux[64] = {}, uy[64] = {}, uz[64] = {};
+  for (uint32_t a = 0; a < A; ++a) {
+    dx[a] = axes[a].d.x(), dy[a] = axes[a].d.y(), dz[a] = axes[a].d.z();
+    rx[a] = axes[a].r.x(), ry[a] = axes[a].r.y(), rz[a] = axes[a].r.z();
+    ux[a] = axes[a].u.x(), uy[a] = axes[a].u.y(), uz[a] = axes[a].u.z();
+  }
   const double tan_h = (1 - opt.frame_margin) * std::tan(vp.camera.hfov_deg() * kDeg / 2);
   const double tan_v = (1 - opt.frame_margin) * std::tan(vp.camera.vfov_deg() * kDeg / 2);
   const double cos_inc = std::cos(opt.max_incidence_deg * kDeg);
@@ -330,13 +338,16 @@ CoverageChunk ComputeCoverage(const VisibilityOptions& opt, const SurfaceData& s
               if (cos_n < cos_inc || cos_n <= 0) continue;  // back-facing or too oblique
               ++res.pairs;
               const Eigen::Vector3d q = -t;  // w - v
-              uint64_t mask = 0;
+              const double qx = q.x(), qy = q.y(), qz = q.z();
+              alignas(64) uint8_t in[64];
               for (uint32_t a = 0; a < A; ++a) {
-                const double dq = axes[a].d.dot(q);
-                if (dq <= 0) continue;
-                if (std::abs(axes[a].r.dot(q)) <= tan_h * dq && std::abs(axes[a].u.dot(q)) <= tan_v * dq)
-                  mask |= uint64_t(1) << a;
+                const double dq = dx[a] * qx + dy[a] * qy + dz[a] * qz;
+                const double rq = rx[a] * qx + ry[a] * qy + rz[a] * qz;
+                const double uq = ux[a] * qx + uy[a] * qy + uz[a] * qz;
+                in[a] = (dq > 0) & (std::abs(rq) <= tan_h * dq) & (std::abs(uq) <= tan_v * dq);
               }
+              uint64_t mask = 0;
+              for (uint32_t a = 0; a < A; ++a) mask |= uint64_t(in[a]) << a;
               if (!mask) continue;  // in no frame: no ray needed
               // Hemisphere bits in the sample's frame (SPEC §2.3).
               const Eigen::Vector3d e = std::abs(nrm.x()) > 0.9 ? Eigen::Vector3d::UnitY() : Eigen::Vector3d::UnitX();

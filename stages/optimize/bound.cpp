@@ -1,4 +1,5 @@
 // --solver bound: a valid lower bound on F for instances too large for branch-and-cut.
+// Phase 0: the arc-free relaxation (energy bounded below through the viewpoints' cheapest arcs).
 // Phase 1: the LP relaxation of the reduced model, strengthened by rounds of separated subtour
 // cuts until none is violated (every round's LP optimum is a valid bound). Phase 2: CBC's root
 // node (its general cuts plus the subtour cuts) without branching. See docs/exact.md.
@@ -58,17 +59,33 @@ MipResult ComputeLowerBound(const Instance& instance, const MipOptions& options)
   }
   const double loop_limit_s = options.time_limit_s * std::clamp(options.bound_time_share, 0.0, 1.0);
 
+  double best = -std::numeric_limits<double>::infinity();
+  // Phase 0: the arc-free relaxation (no tour variables), cheap even at city scale.
+  {
+    mip::ExactModel relaxed = mip::ArcFreeRelaxation(instance, model);
+    OsiClpSolverInterface lp0;
+    mip::LoadModel(relaxed, lp0, false);
+    lp0.messageHandler()->setLogLevel(0);
+    lp0.setHintParam(OsiDoReducePrint, true, OsiHintTry);
+    lp0.getModelPtr()->setMaximumWallSeconds(std::max(1.0, options.time_limit_s - Seconds(t0)));
+    lp0.initialSolve();
+    if (lp0.isProvenOptimal()) {
+      best = lp0.getObjValue() + relaxed.objective_constant;
+      result.model_stats["arc_free_bound"] = best;
+    }
+    result.model_stats["arc_free_seconds"] = Seconds(t0);
+  }
+  // Phase 1: the full LP with rounds of subtour cuts.
   OsiClpSolverInterface lp;
   mip::LoadModel(model, lp, false);
   lp.messageHandler()->setLogLevel(0);
   lp.setHintParam(OsiDoReducePrint, true, OsiHintTry);
-  lp.getModelPtr()->setMaximumSeconds(std::max(1.0, options.time_limit_s));
+  lp.getModelPtr()->setMaximumWallSeconds(std::max(1.0, options.time_limit_s - Seconds(t0)));
   lp.initialSolve();
-  double best = -std::numeric_limits<double>::infinity();
   long long rounds = 0, cuts_added = 0;
   bool converged = false;
   if (lp.isProvenOptimal()) {
-    best = lp.getObjValue() + model.objective_constant;
+    best = std::max(best, lp.getObjValue() + model.objective_constant);
     while (Seconds(t0) < loop_limit_s) {
       std::vector<mip::SubtourCut> cuts = mip::SeparateSubtours(model, lp.getColSolution(), 1e-6, 300);
       if (cuts.empty()) {
@@ -80,6 +97,7 @@ MipResult ComputeLowerBound(const Instance& instance, const MipOptions& options)
       lp.applyCuts(cs);
       cuts_added += static_cast<long long>(cuts.size());
       ++rounds;
+      lp.getModelPtr()->setMaximumWallSeconds(std::max(1.0, options.time_limit_s - Seconds(t0)));
       lp.resolve();
       if (!lp.isProvenOptimal()) break;
       best = std::max(best, lp.getObjValue() + model.objective_constant);
@@ -88,7 +106,7 @@ MipResult ComputeLowerBound(const Instance& instance, const MipOptions& options)
   result.model_stats["lp_rounds"] = rounds;
   result.model_stats["lp_subtour_cuts"] = cuts_added;
   result.model_stats["lp_converged"] = converged;
-  result.model_stats["lp_bound"] = best;
+  result.model_stats["lp_bound"] = lp.isProvenOptimal() ? lp.getObjValue() + model.objective_constant : -1.0;
 
   // Phase 2: CBC's root node on the strengthened LP (no branching).
   const double left_s = options.time_limit_s - Seconds(t0);

@@ -339,13 +339,42 @@ ExactModel BuildExactModel(const Instance& in, const ModelOptions& options) {
   return m;
 }
 
+ExactModel ArcFreeRelaxation(const Instance& in, const ExactModel& model) {
+  ExactModel m = model;
+  const uint32_t nv = m.num_vertices(), na = m.num_arcs();
+  // E = sum over selected k of the energy of k's in-arc = ... of its out-arc, so
+  // E >= sum over selected k of (cheapest in + cheapest out) / 2; the start only when w = 1.
+  std::vector<double> half(nv, 0.0);
+  for (uint32_t v = 0; v < nv; ++v) {
+    double best_in = kInf, best_out = kInf;
+    for (uint64_t e = m.in_ptr[v]; e < m.in_ptr[v + 1]; ++e) best_in = std::min(best_in, m.arc_energy_j[m.in_arc[e]]);
+    for (uint64_t e = m.out_ptr[v]; e < m.out_ptr[v + 1]; ++e) best_out = std::min(best_out, m.arc_energy_j[m.out_arc[e]]);
+    half[v] = std::isfinite(best_in) && std::isfinite(best_out) ? 0.5 * (best_in + best_out) : 0.0;
+  }
+  const int shift = -static_cast<int>(na);  // the x columns disappear
+  std::vector<double> cost(m.num_cols + shift, 0.0);
+  for (int c = m.col_y; c < m.col_w + 1; ++c) cost[c + shift] = m.cost[c];
+  for (uint32_t v = 1; v < nv; ++v) cost[m.col_y + v + shift] += in.weights.w_e * half[v] / in.E_norm;
+  cost[m.col_w + shift] += in.weights.w_e * half[0] / in.E_norm;
+  m.col_y += shift, m.col_z += shift, m.col_s += shift, m.col_w += shift;
+  m.col_x = 0;
+  m.num_cols = m.col_w + 1;
+  m.col_f = -1;
+  m.compact_flow = false;
+  m.cost = std::move(cost);
+  m.arc_from.clear(), m.arc_to.clear(), m.arc_energy_j.clear(), m.out_arc.clear(), m.in_arc.clear();
+  m.out_ptr.assign(nv + 1, 0), m.in_ptr.assign(nv + 1, 0);
+  m.arc_free = true;
+  return m;
+}
+
 void LoadModel(const ExactModel& m, OsiSolverInterface& solver, bool integer) {
   const uint32_t nv = m.num_vertices(), na = m.num_arcs();
   RowBuilder rows(m.num_cols);
   auto x = [&](uint32_t a) { return m.col_x + static_cast<int>(a); };
   auto y = [&](uint32_t v) { return m.col_y + static_cast<int>(v); };
   // Degrees: in = out = y_v (the start: = w).
-  for (int dir = 0; dir < 2; ++dir) {
+  for (int dir = 0; dir < 2 && !m.arc_free; ++dir) {
     for (uint32_t v = 0; v < nv; ++v) {
       const auto& ptr = dir == 0 ? m.out_ptr : m.in_ptr;
       const auto& arcs = dir == 0 ? m.out_arc : m.in_arc;

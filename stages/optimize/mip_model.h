@@ -58,6 +58,9 @@ struct ExactModel {
   int num_cols = 0;
   int col_x = 0, col_y = 0, col_z = 0, col_s = 0, col_w = 0, col_f = -1;
   bool compact_flow = false;
+  // The arc-free relaxation (bounds only): no x, no degree rows; each selected viewpoint k pays
+  // w_e/E_norm * (cheapest in-arc + cheapest out-arc)/2 through y_k (the start through w).
+  bool arc_free = false;
 
   nlohmann::json stats;  // sizes before and after the reductions
 
@@ -68,6 +71,9 @@ struct ExactModel {
 };
 
 ExactModel BuildExactModel(const Instance& instance, const ModelOptions& options);
+
+// The arc-free relaxation of `model` (docs/exact.md): its LP optimum is a lower bound on F.
+ExactModel ArcFreeRelaxation(const Instance& instance, const ExactModel& model);
 
 // Loads the model's rows (no subtour cuts) into `solver` as an LP; integrality is set when
 // `integer` is true. Objective without the constant.

@@ -347,6 +347,9 @@ TEST(Bound, NeverAboveAFeasibleFAndAtMostTheOptimum) {
       if (seed % 2) EXPECT_LE(b.bound, Evaluate(in, all).fitness + 1e-7);
       EXPECT_GT(b.bound, 0.0);  // some energy, photos and missing coverage are unavoidable
       EXPECT_TRUE(b.model_stats["lp_converged"].get<bool>());
+      ASSERT_TRUE(b.model_stats.contains("arc_free_bound"));
+      EXPECT_LE(b.model_stats["arc_free_bound"].get<double>(), opt.objective + 1e-7);
+      EXPECT_LE(b.model_stats["arc_free_bound"].get<double>(), b.bound + 1e-9);
     }
   }
 }

@@ -120,6 +120,10 @@ class PoseCounter {
       d_.push_back(d), r_.push_back(r), u_.push_back(r.cross(d));
     }
   }
+  void Insert(const Eigen::Vector3d& p) {
+    cells_[Key(p)].push_back(uint32_t(positions_.size()));
+    positions_.push_back(p);
+  }
   void Reset(const ViewpointsData& vp) {
     cells_.clear();
     positions_.clear();
@@ -509,13 +513,14 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
       all.Insert(Eigen::Vector3d(out.positions[3 * k], out.positions[3 * k + 1], out.positions[3 * k + 2]));
     for (int round = 0; round < opt.coverage_repair; ++round) {
       counter.Reset(out);
-      std::vector<uint8_t> under(targets.size(), 0);
+      std::vector<int> have_all(targets.size(), 0);
       tbb::parallel_for(tbb::blocked_range<size_t>(0, targets.size(), 64), [&](const tbb::blocked_range<size_t>& r) {
-        for (size_t i = r.begin(); i != r.end(); ++i) under[i] = counter.Count(surface, targets[i], kMinViews) < kMinViews;
+        for (size_t i = r.begin(); i != r.end(); ++i) have_all[i] = counter.Count(surface, targets[i], kMinViews);
       });
       std::vector<uint32_t> next;
+      std::vector<int> have;
       for (size_t i = 0; i < targets.size(); ++i)
-        if (under[i]) next.push_back(targets[i]);
+        if (have_all[i] < kMinViews) next.push_back(targets[i]), have.push_back(have_all[i]);
       targets.swap(next);
       if (round == 0) under_before = targets.size();
       if (targets.empty()) break;
@@ -562,23 +567,39 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
             }
         }
       });
-      // Sequential dart throwing in a fixed order, spacing halved each round.
+      // Sequentially, in a fixed pseudo-random order of the samples: add a sample's repair
+      // candidates (dart throwing, spacing halved each round) until it has min_views poses,
+      // counting the poses that viewpoints added in this round already give it.
       double rspacing = opt.viewpoint_spacing / double(2 << round);
-      std::vector<size_t> rorder;
-      for (size_t i = 0; i < rvalid.size(); ++i)
-        if (rvalid[i]) rorder.push_back(i);
-      std::sort(rorder.begin(), rorder.end(), [](size_t a, size_t b) {
-        uint64_t ha = SplitMix64(a ^ 0x5555), hb = SplitMix64(b ^ 0x5555);
+      std::vector<size_t> sorder(targets.size());
+      std::iota(sorder.begin(), sorder.end(), 0);
+      std::sort(sorder.begin(), sorder.end(), [&](size_t a, size_t b) {
+        uint64_t ha = SplitMix64(targets[a] ^ 0x5555), hb = SplitMix64(targets[b] ^ 0x5555);
         return ha != hb ? ha < hb : a < b;
       });
-      for (size_t idx : rorder) {
+      ViewpointsData none = out;
+      none.positions.clear();
+      PoseCounter added(out, scene, safety, 2 * d_view, 70.0, 0.05);
+      added.Reset(none);
+      for (size_t i : sorder) {
         if (out.num_viewpoints() >= size_t(opt.max_viewpoints)) break;
-        const Eigen::Vector3d& c = rpos[idx];
-        if (all.AnyWithin(c, rspacing)) continue;
-        if (scene.Inside(c)) continue;
-        all.Insert(c);
-        push(c);
-        ++repaired;
+        const uint32_t l = targets[i];
+        int count = have[i] + added.Count(surface, l, kMinViews);
+        if (count >= kMinViews) continue;
+        Eigen::Vector3d w(surface.points[3 * l], surface.points[3 * l + 1], surface.points[3 * l + 2]);
+        Eigen::Vector3d n(surface.normals[3 * l], surface.normals[3 * l + 1], surface.normals[3 * l + 2]);
+        n.normalize();
+        for (int j = 0; j < kSlots && count < kMinViews; ++j) {
+          if (!rvalid[i * kSlots + j]) continue;
+          const Eigen::Vector3d& c = rpos[i * kSlots + j];
+          if (all.AnyWithin(c, rspacing)) continue;
+          if (scene.Inside(c)) continue;
+          all.Insert(c);
+          added.Insert(c);
+          push(c);
+          ++repaired;
+          count += counter.FramePoses(w, n, c);  // Sees() was checked when it was made
+        }
       }
     }
     if (opt.coverage_repair > 0) {

@@ -422,7 +422,7 @@ GaOptions GaPreset(const std::string& preset) {
   GaOptions o;
   if (preset == "paper") return o;
   if (preset != "default") throw UsageError("--preset: unknown preset '" + preset + "', expected default or paper");
-  o.population = 24;
+  o.population = 8;
   o.generations = 300;
   o.elite = 2;
   o.p_mutation = 0.2;

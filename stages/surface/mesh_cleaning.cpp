@@ -343,6 +343,9 @@ void CleanMesh(MeshSoup* mesh, double merge_tolerance_m, std::map<std::string, d
   }
   mesh->face_ground = std::move(ground);
   mesh->face_part = std::move(part);
+  mesh->face_component = std::move(face_comp);
+  mesh->component_closed.resize(nc);
+  for (size_t i = 0; i < nc; ++i) mesh->component_closed[i] = comps[i].open_edges == 0;
   s["faces_reoriented"] = static_cast<double>(reoriented);
   s["vertices"] = static_cast<double>(mesh->num_vertices());
   s["faces"] = static_cast<double>(nf);

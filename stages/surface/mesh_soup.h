@@ -17,6 +17,10 @@ struct MeshSoup {
   std::vector<uint32_t> faces;        // F by 3, counter-clockwise seen from outside when known
   std::vector<uint8_t> face_ground;   // F, 1 = ground / terrain face
   std::vector<uint32_t> face_part;    // F, source part (assimp mesh instance); empty = one part
+  // Set by CleanMesh: connected component of each face (F) and, per component, 1 iff it is
+  // closed (no open edge after orientation).
+  std::vector<uint32_t> face_component;
+  std::vector<uint8_t> component_closed;
   std::string crs;                    // as written in the file ("" when it names none)
   UpAxis declared_up = UpAxis::kUnknown;  // the up axis the format declares
   std::string format;                 // "cityjson", "obj", "collada", ...

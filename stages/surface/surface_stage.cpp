@@ -2,12 +2,14 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
 
 #include "common/error.h"
 #include "common/log.h"
+#include "stages/surface/enclosed_samples.h"
 #include "stages/surface/mesh_cleaning.h"
 #include "stages/surface/mesh_readers.h"
 #include "stages/surface/poisson_sampling.h"
@@ -61,8 +63,10 @@ void CheckOutputWritable(const std::string& output) {
 
 }  // namespace
 
+double EnclosedOffsetM(double sample_spacing_m) { return std::max(0.05, 0.05 * sample_spacing_m); }
+
 StageInfo SurfaceStageInfo() {
-  return {"viewtour-surface", "0.1.0",
+  return {"viewtour-surface", "0.2.0",
           "mesh file -> cleaned mesh and Poisson-disk surface samples (surface.h5)"};
 }
 
@@ -83,6 +87,9 @@ void DeclareSurfaceOptions(Options& o) {
   o.AddDouble("downward_cutoff_deg", 10, 0, 90,
               "no samples where the normal is within this angle of straight down");
   o.AddInt("seed", 1, 0, 4294967295.0, "random seed of the sampling");
+  o.AddString("enclosed_samples", "drop", {"drop", "keep"},
+              "drop: no samples on surfaces inside a closed part of the model (shared walls, "
+              "walls facing into a neighbour), which no camera can see");
   AddCommonOptions(o);
 }
 
@@ -105,6 +112,7 @@ SurfaceOptions SurfaceOptionsFrom(const Options& o) {
   s.merge_tolerance_m = o.GetDouble("merge_tolerance");
   s.downward_cutoff_deg = o.GetDouble("downward_cutoff_deg");
   s.seed = static_cast<uint64_t>(o.GetInt("seed"));
+  s.drop_enclosed = o.GetString("enclosed_samples") == "drop";
   return s;
 }
 
@@ -189,6 +197,42 @@ SurfaceData RunSurface(const SurfaceOptions& opt, const std::string& mesh_path) 
   PoissonResult samples = PoissonDiskSample(mesh.vertices, mesh.faces, eligible, po);
   auto t2 = std::chrono::steady_clock::now();
   double sample_s = std::chrono::duration<double>(t2 - t1).count();
+  const size_t sampled = samples.face.size();
+  std::vector<float> sample_normal(3 * sampled);
+  for (size_t s = 0; s < sampled; ++s)
+    for (int k = 0; k < 3; ++k) sample_normal[3 * s + k] = face_normal[3 * samples.face[s] + k];
+
+  // Samples on surfaces enclosed by a closed component (docs/surface.md).
+  size_t enclosed = 0, enclosed_tested = 0;
+  double enclosed_s = 0;
+  if (opt.drop_enclosed) {
+    auto e0 = std::chrono::steady_clock::now();
+    EnclosedSamplesResult er =
+        FindEnclosedSamples(mesh.vertices, mesh.faces, mesh.face_component,
+                            mesh.component_closed, samples.points, sample_normal,
+                            EnclosedOffsetM(opt.sample_spacing_m));
+    enclosed = er.enclosed_count;
+    enclosed_tested = er.tested;
+    size_t k = 0;
+    for (size_t s = 0; s < sampled; ++s) {
+      if (er.enclosed[s]) continue;
+      for (int a = 0; a < 3; ++a) {
+        samples.points[3 * k + a] = samples.points[3 * s + a];
+        sample_normal[3 * k + a] = sample_normal[3 * s + a];
+      }
+      samples.face[k++] = samples.face[s];
+    }
+    samples.points.resize(3 * k);
+    sample_normal.resize(3 * k);
+    samples.face.resize(k);
+    enclosed_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - e0).count();
+    spdlog::info("enclosed samples: {} of {} dropped ({} ray-tested, offset {} m) in {:.2f} s",
+                 enclosed, sampled, enclosed_tested, EnclosedOffsetM(opt.sample_spacing_m),
+                 enclosed_s);
+  }
+  out.stats["enclosed_samples_dropped"] = static_cast<double>(enclosed);
+  out.stats["enclosed_samples_tested"] = static_cast<double>(enclosed_tested);
+  out.stats["enclosed_seconds"] = RecordedSeconds(enclosed_s);
   const size_t m = samples.face.size();
   out.stats["sampled_area_m2"] = samples.area_m2;
   out.stats["candidates"] = static_cast<double>(samples.candidates);
@@ -211,9 +255,7 @@ SurfaceData RunSurface(const SurfaceOptions& opt, const std::string& mesh_path) 
   out.face_ground = std::move(mesh.face_ground);
   out.points = std::move(samples.points);
   out.sample_face = std::move(samples.face);
-  out.normals.resize(3 * m);
-  for (size_t s = 0; s < m; ++s)
-    for (int k = 0; k < 3; ++k) out.normals[3 * s + k] = face_normal[3 * out.sample_face[s] + k];
+  out.normals = std::move(sample_normal);
   out.sample_spacing = opt.sample_spacing_m;
   spdlog::debug("stats: {}", nlohmann::json(out.stats).dump());
   return out;

@@ -21,7 +21,11 @@ struct SurfaceOptions {
   double merge_tolerance_m = 0.001;
   double downward_cutoff_deg = 10;
   uint64_t seed = 1;
+  bool drop_enclosed = true;       // enclosed_samples: drop (samples on surfaces no camera sees)
 };
+
+// Offset along the normal of the enclosed-sample test: max(0.05 m, 0.05 × spacing).
+double EnclosedOffsetM(double sample_spacing_m);
 
 StageInfo SurfaceStageInfo();
 // Declares every option of the stage (including --mesh, --output, --threads, --log_level).

@@ -1,0 +1,193 @@
+#include "stages/surface/enclosed_samples.h"
+
+#include <embree3/rtcore.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <array>
+#include <atomic>
+#include <cmath>
+#include <limits>
+
+#include "common/error.h"
+
+namespace viewtour {
+namespace {
+
+// An intersect context that carries the list of every (component, triangle) a ray crosses.
+struct HitCollector {
+  RTCIntersectContext context;  // first member: Embree hands back a pointer to it
+  std::vector<uint64_t>* hits;
+};
+
+// Records the hit and rejects it, so that Embree goes on to every triangle along the ray.
+void CollectHit(const RTCFilterFunctionNArguments* args) {
+  if (args->valid[0] == 0) return;
+  auto* collector = reinterpret_cast<HitCollector*>(args->context);
+  uint64_t geom = RTCHitN_geomID(args->hit, args->N, 0);
+  uint64_t prim = RTCHitN_primID(args->hit, args->N, 0);
+  collector->hits->push_back((geom << 32) | prim);
+  args->valid[0] = 0;
+}
+
+struct Box3 {
+  double lo[3] = {1e300, 1e300, 1e300}, hi[3] = {-1e300, -1e300, -1e300};
+  bool Contains(const double* q) const {
+    return q[0] >= lo[0] && q[0] <= hi[0] && q[1] >= lo[1] && q[1] <= hi[1] && q[2] >= lo[2] &&
+           q[2] <= hi[2];
+  }
+};
+
+}  // namespace
+
+EnclosedSamplesResult FindEnclosedSamples(const std::vector<double>& vertices,
+                                          const std::vector<uint32_t>& faces,
+                                          const std::vector<uint32_t>& face_component,
+                                          const std::vector<uint8_t>& component_closed,
+                                          const std::vector<double>& points,
+                                          const std::vector<float>& normals, double offset_m) {
+  EnclosedSamplesResult result;
+  const size_t m = points.size() / 3, nf = faces.size() / 3;
+  result.enclosed.assign(m, 0);
+  if (m == 0 || nf == 0) return result;
+
+  // Closed components get dense ids 0..nc-1 (geometry ids of the Embree scene).
+  std::vector<int64_t> closed_id(component_closed.size(), -1);
+  std::vector<uint32_t> closed_ids;
+  for (size_t c = 0; c < component_closed.size(); ++c)
+    if (component_closed[c]) closed_id[c] = static_cast<int64_t>(closed_ids.size()), closed_ids.push_back(c);
+  const size_t nc = closed_ids.size();
+  if (nc == 0) return result;
+
+  // Triangles of the closed components grouped by component (a stable order), and their boxes.
+  std::vector<uint32_t> start(nc + 1, 0);
+  for (size_t f = 0; f < nf; ++f)
+    if (closed_id[face_component[f]] >= 0) ++start[closed_id[face_component[f]] + 1];
+  for (size_t c = 0; c < nc; ++c) start[c + 1] += start[c];
+  std::vector<uint32_t> index(3 * static_cast<size_t>(start[nc]));
+  std::vector<Box3> box(nc);
+  {
+    std::vector<uint32_t> fill(start.begin(), start.end() - 1);
+    for (size_t f = 0; f < nf; ++f) {
+      int64_t c = closed_id[face_component[f]];
+      if (c < 0) continue;
+      uint32_t k = fill[c]++;
+      for (int j = 0; j < 3; ++j) {
+        uint32_t v = faces[3 * f + j];
+        index[3 * k + j] = v;
+        for (int a = 0; a < 3; ++a) {
+          box[c].lo[a] = std::min(box[c].lo[a], vertices[3 * v + a]);
+          box[c].hi[a] = std::max(box[c].hi[a], vertices[3 * v + a]);
+        }
+      }
+    }
+  }
+
+  // Pre-filter: a 2D (x, y) grid of the closed components' boxes, CSR.
+  double glo[2] = {1e300, 1e300}, ghi[2] = {-1e300, -1e300};
+  for (const Box3& b : box)
+    for (int a = 0; a < 2; ++a) glo[a] = std::min(glo[a], b.lo[a]), ghi[a] = std::max(ghi[a], b.hi[a]);
+  const double cell = std::max({2.0, (ghi[0] - glo[0]) / 1024, (ghi[1] - glo[1]) / 1024});
+  const int64_t gx = static_cast<int64_t>((ghi[0] - glo[0]) / cell) + 1;
+  const int64_t gy = static_cast<int64_t>((ghi[1] - glo[1]) / cell) + 1;
+  auto cell_of = [&](double x, int a) {
+    return static_cast<int64_t>(std::floor((x - glo[a]) / cell));
+  };
+  std::vector<uint32_t> cell_start(gx * gy + 1, 0), cell_comp;
+  for (int pass = 0; pass < 2; ++pass) {
+    std::vector<uint32_t> fill;
+    if (pass == 1) {
+      for (int64_t i = 0; i < gx * gy; ++i) cell_start[i + 1] += cell_start[i];
+      cell_comp.resize(cell_start[gx * gy]);
+      fill.assign(cell_start.begin(), cell_start.end() - 1);
+    }
+    for (uint32_t c = 0; c < nc; ++c)
+      for (int64_t y = cell_of(box[c].lo[1], 1); y <= cell_of(box[c].hi[1], 1); ++y)
+        for (int64_t x = cell_of(box[c].lo[0], 0); x <= cell_of(box[c].hi[0], 0); ++x) {
+          if (pass == 0) ++cell_start[y * gx + x + 1];
+          else cell_comp[fill[y * gx + x]++] = c;  // ascending component ids per cell
+        }
+  }
+
+  // Embree scene: one geometry per closed component, so that parity is counted per component.
+  RTCDevice device = rtcNewDevice("threads=1");
+  if (!device) throw Error("embree: cannot create device");
+  RTCScene scene = rtcNewScene(device);
+  rtcSetSceneFlags(scene, RTC_SCENE_FLAG_ROBUST);
+  std::vector<float> fv(vertices.begin(), vertices.end());
+  fv.push_back(0.f);  // Embree may read 16 bytes at the last vertex
+  for (uint32_t c = 0; c < nc; ++c) {
+    RTCGeometry geom = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
+    rtcSetSharedGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, fv.data(), 0,
+                               3 * sizeof(float), vertices.size() / 3);
+    rtcSetSharedGeometryBuffer(geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, index.data(),
+                               3 * sizeof(uint32_t) * start[c], 3 * sizeof(uint32_t),
+                               start[c + 1] - start[c]);
+    rtcSetGeometryIntersectFilterFunction(geom, CollectHit);
+    rtcCommitGeometry(geom);
+    uint32_t id = rtcAttachGeometry(scene, geom);
+    rtcReleaseGeometry(geom);
+    if (id != c) throw Error("embree: unexpected geometry id");
+  }
+  rtcCommitScene(scene);
+  if (rtcGetDeviceError(device) != RTC_ERROR_NONE) throw Error("embree: scene build failed");
+
+  // Three fixed, generic directions (a majority vote protects against rays grazing edges).
+  static const double kDirs[3][3] = {{0.0123, 0.0311, 1.0}, {0.9713, 0.2124, 0.1071},
+                                     {-0.3127, 0.9421, -0.1213}};
+  std::atomic<uint64_t> tested{0};
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, m, 512), [&](const tbb::blocked_range<size_t>& r) {
+    std::vector<uint32_t> candidates;
+    std::vector<uint64_t> hits;
+    std::vector<uint8_t> odd_votes;
+    uint64_t local_tested = 0;
+    for (size_t s = r.begin(); s != r.end(); ++s) {
+      double q[3];
+      for (int a = 0; a < 3; ++a) q[a] = points[3 * s + a] + offset_m * normals[3 * s + a];
+      int64_t x = cell_of(q[0], 0), y = cell_of(q[1], 1);
+      if (x < 0 || y < 0 || x >= gx || y >= gy) continue;
+      candidates.clear();
+      for (uint32_t k = cell_start[y * gx + x]; k < cell_start[y * gx + x + 1]; ++k)
+        if (box[cell_comp[k]].Contains(q)) candidates.push_back(cell_comp[k]);
+      if (candidates.empty()) continue;
+      ++local_tested;
+      odd_votes.assign(candidates.size(), 0);
+      for (const auto& d : kDirs) {
+        hits.clear();
+        HitCollector collector;
+        rtcInitIntersectContext(&collector.context);
+        collector.hits = &hits;
+        RTCRayHit rh;
+        rh.ray.org_x = float(q[0]), rh.ray.org_y = float(q[1]), rh.ray.org_z = float(q[2]);
+        rh.ray.dir_x = float(d[0]), rh.ray.dir_y = float(d[1]), rh.ray.dir_z = float(d[2]);
+        rh.ray.tnear = 0, rh.ray.tfar = std::numeric_limits<float>::infinity();
+        rh.ray.time = 0, rh.ray.mask = 0xFFFFFFFF, rh.ray.id = 0, rh.ray.flags = 0;
+        rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+        rh.hit.primID = RTC_INVALID_GEOMETRY_ID;
+        rtcIntersect1(scene, &collector.context, &rh);
+        // A triangle may be reported more than once (it can sit in several BVH leaves).
+        std::sort(hits.begin(), hits.end());
+        hits.erase(std::unique(hits.begin(), hits.end()), hits.end());
+        size_t h = 0;
+        for (size_t i = 0; i < candidates.size(); ++i) {
+          uint64_t c = candidates[i];
+          while (h < hits.size() && (hits[h] >> 32) < c) ++h;
+          size_t count = 0;
+          while (h < hits.size() && (hits[h] >> 32) == c) ++h, ++count;
+          odd_votes[i] += count % 2;
+        }
+      }
+      for (uint8_t v : odd_votes)
+        if (v >= 2) result.enclosed[s] = 1;
+    }
+    tested += local_tested;
+  });
+  rtcReleaseScene(scene);
+  rtcReleaseDevice(device);
+  result.tested = tested.load();
+  for (uint8_t e : result.enclosed) result.enclosed_count += e;
+  return result;
+}
+
+}  // namespace viewtour

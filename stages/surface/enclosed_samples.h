@@ -1,0 +1,31 @@
+// Samples on surfaces the model encloses (shared walls of touching solids, walls facing into a
+// neighbour, roof parts under another solid): no camera can see them, so the stage drops them
+// (option enclosed_samples, docs/surface.md).
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+namespace viewtour {
+
+struct EnclosedSamplesResult {
+  std::vector<uint8_t> enclosed;  // m, 1 = the sample's offset point is inside a closed component
+  uint64_t tested = 0;            // samples that passed the bounding-box pre-filter (ray-tested)
+  uint64_t enclosed_count = 0;    // samples with enclosed = 1
+};
+
+// A sample s is enclosed iff q = points[s] + offset_m * normals[s] lies inside some closed
+// component of the mesh: component_closed[face_component[f]] != 0 for its faces. "Inside" is
+// decided per component (the parity of that component's triangles crossed by a ray from q, a
+// majority over three fixed directions), so coincident faces of touching solids and open parts
+// (terrain) do not disturb it. Only components whose bounding box contains q are ray-tested
+// (a 2D grid of their boxes is the pre-filter). vertices: V by 3, faces: F by 3, local frame;
+// points / normals: m by 3. Parallel (TBB), the result does not depend on the thread count.
+EnclosedSamplesResult FindEnclosedSamples(const std::vector<double>& vertices,
+                                          const std::vector<uint32_t>& faces,
+                                          const std::vector<uint32_t>& face_component,
+                                          const std::vector<uint8_t>& component_closed,
+                                          const std::vector<double>& points,
+                                          const std::vector<float>& normals, double offset_m);
+
+}  // namespace viewtour

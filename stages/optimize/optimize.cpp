@@ -96,8 +96,8 @@ void AddOptimizeOptions(Options& o) {
   o.AddInt("seed", 1, 0, 9.2e18, "random seed (same seed, same solution for any --threads)");
   o.AddDouble("time_limit", 0, 0, 1e7,
               "wall-clock limit in seconds (GA: stop after the generation that passes it; mip: "
-              "CBC limit, 0 = 600 s). Changes results only through the time, so not in params",
-              false);
+              "CBC limit, 0 = 600 s). Part of params_json and the cache key: a longer limit "
+              "can give a better plan, so changing it reruns the stage");
   o.AddDouble("w_e", 1, 0, 1e6, "weight of the energy term");
   o.AddDouble("w_c", 1, 0, 1e6, "weight of the coverage term");
   o.AddDouble("w_p", 1, 0, 1e6, "weight of the photo term");
@@ -120,8 +120,7 @@ void AddOptimizeOptions(Options& o) {
   o.AddBool("branch_and_cut", true, "mip: lazy subtour cuts (true) or the single-commodity flow");
   o.AddBool("reduce", true, "mip: optimum-preserving reductions");
   o.AddDouble("warm_start_time", 10, 0, 1e6,
-              "mip/bound: seconds of GA (default preset) whose best solution warm-starts CBC (0: none)",
-              false);
+              "mip/bound: seconds of GA (default preset) whose best solution warm-starts CBC (0: none)");
 }
 
 SolutionData SolveInstance(const Instance& in, const Options& o) {

@@ -139,16 +139,12 @@ MipResult ComputeLowerBound(const Instance& instance, const MipOptions& options)
     lazy_characteristics.setSolverType(4);
     cbc.passInSolverCharacteristics(&lazy_characteristics);
     cbc.setSpecialOptions(cbc.specialOptions() | 4);
-    if (result.has_solution) {
-      std::vector<double> cols = mip::EncodeSolution(instance, model, result.solution, nullptr);
-      if (!cols.empty())
-        cbc.setBestSolution(cols.data(), model.num_cols,
-                            mip::ModelObjective(model, cols.data()) - model.objective_constant, true);
-    }
+    // No incumbent is passed: with a node limit CBC may report the incumbent's value as its
+    // "best possible" once the tree is empty. Only a root that proves optimality counts.
     cbc.branchAndBound();
-    double root = cbc.getBestPossibleObjValue() + model.objective_constant;
-    // Only a finished root counts (a stopped cut loop still leaves a valid LP bound, but be safe).
-    if (std::isfinite(root) && !cbc.isSecondsLimitReached()) best = std::max(best, root);
+    double root = cbc.isProvenOptimal() ? cbc.getObjValue() + model.objective_constant
+                                        : -std::numeric_limits<double>::infinity();
+    if (std::isfinite(root)) best = std::max(best, root);
     result.model_stats["root_bound"] = root;
     result.model_stats["root_subtour_cuts"] = counter->cuts.load();
   }

@@ -303,6 +303,12 @@ MipResult SolveMip(const Instance& instance, const MipOptions& options) {
     have = true;
   }
   result.has_solution = have;
+  // Without a proof CBC's "best possible" can be the incumbent (an empty tree after a stop);
+  // then fall back to the root LP, a relaxation and so a valid bound.
+  if (have && result.status != "optimal" && !(result.bound < result.objective - 1e-12)) {
+    result.bound = std::min(result.objective, cbc.getContinuousObjective() + model.objective_constant);
+    result.model_stats["bound_from"] = "root LP (CBC reported no bound below the incumbent)";
+  }
   if (have) {
     if (result.status == "optimal") result.bound = std::min(result.bound, result.objective);
     result.bound = std::min(result.bound, result.objective);

@@ -364,6 +364,8 @@ TEST(Mip, WarmStartNeverMakesTheResultWorse) {
     Instance in = MakeInstance(spec);
     Solution all = AllSolution(in);
     double start_f = Evaluate(in, all).fitness;
+    MipResult cold = SolveMip(in, Options(true, true));
+    ASSERT_EQ(cold.status, "optimal");
     for (double limit : {0.0, 0.05, 1.0}) {
       MipOptions o = Options(true, true);
       o.time_limit_s = limit;
@@ -375,9 +377,9 @@ TEST(Mip, WarmStartNeverMakesTheResultWorse) {
       EXPECT_TRUE(ev.feasible);
       EXPECT_NEAR(ev.fitness, r.objective, 1e-12);
       EXPECT_LE(r.bound, r.objective + 1e-9);
+      EXPECT_LE(r.bound, cold.objective + 1e-9);  // a stopped search still reports a true bound
     }
     // With time to finish, the warm-started solve reaches the cold optimum.
-    MipResult cold = SolveMip(in, Options(true, true));
     MipOptions o = Options(true, true);
     o.warm_start = &all;
     MipResult warm = SolveMip(in, o);

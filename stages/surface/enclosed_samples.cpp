@@ -10,7 +10,10 @@
 #include <cmath>
 #include <limits>
 
+#include <Eigen/Geometry>
+
 #include "common/error.h"
+#include "common/ray_scene.h"
 
 namespace viewtour {
 namespace {
@@ -188,6 +191,69 @@ EnclosedSamplesResult FindEnclosedSamples(const std::vector<double>& vertices,
   result.tested = tested.load();
   for (uint8_t e : result.enclosed) result.enclosed_count += e;
   return result;
+}
+
+std::vector<uint8_t> FindCoincidentSamples(const std::vector<double>& vertices,
+                                           const std::vector<uint32_t>& faces,
+                                           const std::vector<uint32_t>& face_component,
+                                           const std::vector<double>& points,
+                                           const std::vector<uint32_t>& sample_face,
+                                           double offset_m, uint64_t* faces_flagged) {
+  const size_t m = sample_face.size(), nf = faces.size() / 3;
+  std::vector<uint8_t> marked(m, 0);
+  if (m == 0 || nf == 0) return marked;
+  constexpr double kOppositeCos = -0.985;  // normals within ~10° of opposite
+  constexpr double kOnFaceM = 1e-3;        // in-plane tolerance of "the sample lies on g"
+  auto corner = [&](size_t f, int k) {
+    const double* p = &vertices[3 * faces[3 * f + k]];
+    return Eigen::Vector3d(p[0], p[1], p[2]);
+  };
+  std::vector<Eigen::Vector3d> normal(nf);
+  for (size_t f = 0; f < nf; ++f)
+    normal[f] = (corner(f, 1) - corner(f, 0)).cross(corner(f, 2) - corner(f, 0)).normalized();
+  RayScene scene(vertices, faces);
+  // Faces with an opposite-facing, coplanar (within offset_m) face of another component nearby.
+  std::vector<uint8_t> flagged(nf, 0);
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, nf, 64), [&](const tbb::blocked_range<size_t>& r) {
+    for (size_t f = r.begin(); f != r.end(); ++f) {
+      Eigen::Vector3d c = (corner(f, 0) + corner(f, 1) + corner(f, 2)) / 3;
+      double radius = 0;
+      for (int k = 0; k < 3; ++k) radius = std::max(radius, (corner(f, k) - c).norm());
+      scene.ForEachFaceNear(c, radius + offset_m, [&](uint32_t g) {
+        if (face_component[g] == face_component[f] || normal[f].dot(normal[g]) > kOppositeCos)
+          return false;
+        const Eigen::Vector3d a = corner(g, 0);
+        for (int k = 0; k < 3; ++k)
+          if (std::fabs(normal[g].dot(corner(f, k) - a)) > offset_m) return false;
+        flagged[f] = 1;
+        return true;
+      });
+    }
+  });
+  if (faces_flagged) {
+    *faces_flagged = 0;
+    for (uint8_t x : flagged) *faces_flagged += x;
+  }
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, m, 512), [&](const tbb::blocked_range<size_t>& r) {
+    for (size_t s = r.begin(); s != r.end(); ++s) {
+      const uint32_t f = sample_face[s];
+      if (!flagged[f]) continue;
+      Eigen::Vector3d p(points[3 * s], points[3 * s + 1], points[3 * s + 2]);
+      scene.ForEachFaceNear(p, offset_m, [&](uint32_t g) {
+        if (face_component[g] == face_component[f] || normal[f].dot(normal[g]) > kOppositeCos)
+          return false;
+        // On g: within offset_m of its plane, and its projection inside g (1 mm tolerance).
+        Eigen::Vector3d d =
+            ClosestPointOnTriangle(p, corner(g, 0), corner(g, 1), corner(g, 2)) - p;
+        const double across = normal[g].dot(d);
+        if (std::fabs(across) > offset_m || (d - across * normal[g]).norm() > kOnFaceM)
+          return false;
+        marked[s] = 1;
+        return true;
+      });
+    }
+  });
+  return marked;
 }
 
 }  // namespace viewtour

@@ -28,4 +28,19 @@ EnclosedSamplesResult FindEnclosedSamples(const std::vector<double>& vertices,
                                           const std::vector<double>& points,
                                           const std::vector<float>& normals, double offset_m);
 
+// Samples on a face coincident with an opposite-facing face of another component (the two
+// sides of a party wall when the touching solids are not closed components, e.g. because they
+// share vertices and the orientation step split them at the non-manifold edges): sample s on
+// face sample_face[s] is marked iff some face g of another component has a unit normal within
+// ~10° of the opposite one (n_f · n_g < −0.985), the sample lies within offset_m of g's plane
+// and its projection on that plane lies in g (1 mm tolerance).
+// Only faces whose three corners lie within offset_m of such a face's plane are looked at.
+// `faces_flagged` (optional): faces that passed that pre-filter. Parallel, deterministic.
+std::vector<uint8_t> FindCoincidentSamples(const std::vector<double>& vertices,
+                                           const std::vector<uint32_t>& faces,
+                                           const std::vector<uint32_t>& face_component,
+                                           const std::vector<double>& points,
+                                           const std::vector<uint32_t>& sample_face,
+                                           double offset_m, uint64_t* faces_flagged = nullptr);
+
 }  // namespace viewtour

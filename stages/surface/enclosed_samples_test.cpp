@@ -94,6 +94,61 @@ TEST(EnclosedSamples, SharedWallOfTouchingBoxesIsDroppedOnBothSides) {
   EXPECT_LE(dropped, 1.2 * (shared_a + shared_b));  // only the border adds
 }
 
+// Two 2 m cubes side by side that share the four corners of their common wall x = 2 (as
+// CityJSON terraced houses do). `same_triangles`: B's wall uses A's triangles reversed (the
+// cleaning keeps one copy); otherwise the other diagonal (non-manifold edges: the orientation
+// step splits the solids, so neither is a closed component).
+void SharedCornerBoxes(bool same_triangles, std::vector<double>* v, std::vector<uint32_t>* f) {
+  v->clear();
+  f->clear();
+  AddBox({0, 0, 0}, {2, 2, 2}, v, f);
+  AddBox({2, 0, 0}, {4, 2, 2}, v, f);
+  if (same_triangles) {
+    // B's -x face (its triangles 10 and 11 in testing::Box order) -> A's +x triangles reversed.
+    const uint32_t b = 8;
+    uint32_t wall[6] = {b + 0, b + 7, b + 3, b + 0, b + 4, b + 7};
+    for (int k = 0; k < 6; ++k) (*f)[36 + 30 + k] = wall[k];
+  }
+}
+
+void ExpectSharedWallDropped(const Runs& r) {
+  auto kept = PointSet(r.drop);
+  size_t wall = 0;
+  for (size_t i = 0; i < r.keep.num_samples(); ++i) {
+    const double* p = &r.keep.points[3 * i];
+    bool is_kept = kept.count({p[0], p[1], p[2]}) > 0;
+    const bool on_wall = std::fabs(p[0] - 2) < 1e-9;
+    const bool inner = p[1] > 0.01 && p[1] < 1.99 && p[2] > 0.01 && p[2] < 1.99;
+    if (on_wall && inner) {
+      EXPECT_FALSE(is_kept) << p[0] << " " << p[1] << " " << p[2];
+      ++wall;
+    } else if (std::fabs(p[0] - 2) > 0.01) {
+      EXPECT_TRUE(is_kept) << p[0] << " " << p[1] << " " << p[2];
+    }
+  }
+  EXPECT_GT(wall, 100u);
+}
+
+TEST(EnclosedSamples, SharedWallOfSolidsSharingCornersIsDropped) {
+  std::vector<double> v;
+  std::vector<uint32_t> f;
+  SharedCornerBoxes(false, &v, &f);
+  Runs r = RunBoth("shared_corners", v, f, 0.1);
+  EXPECT_EQ(r.drop.stats.at("closed_components"), 0);  // split at the non-manifold edges
+  EXPECT_GT(r.drop.stats.at("enclosed_samples_coincident"), 100);
+  ExpectSharedWallDropped(r);
+}
+
+TEST(EnclosedSamples, SharedWallWithTheSameTrianglesIsDropped) {
+  std::vector<double> v;
+  std::vector<uint32_t> f;
+  SharedCornerBoxes(true, &v, &f);
+  Runs r = RunBoth("shared_triangles", v, f, 0.1);
+  EXPECT_EQ(r.drop.stats.at("duplicate_faces_removed"), 2);
+  EXPECT_EQ(r.drop.stats.at("opposite_duplicate_faces"), 2);
+  ExpectSharedWallDropped(r);
+}
+
 TEST(EnclosedSamples, BoxInsideABoxLosesAllItsSamples) {
   std::vector<double> v;
   std::vector<uint32_t> f;

@@ -127,6 +127,7 @@ void CleanMesh(MeshSoup* mesh, double merge_tolerance_m, std::map<std::string, d
   std::vector<std::array<uint32_t, 3>> tris;
   std::vector<uint8_t> ground;
   std::vector<uint32_t> part;
+  std::vector<uint8_t> opposite;  // per kept face: a duplicate with the opposite winding was dropped
   tris.reserve(f_in);
   size_t degenerate = 0, duplicate = 0;
   std::unordered_map<uint64_t, std::vector<uint32_t>> seen;  // sorted-triple hash -> kept faces
@@ -153,7 +154,12 @@ void CleanMesh(MeshSoup* mesh, double merge_tolerance_m, std::map<std::string, d
     for (uint32_t k : bucket) {
       std::array<uint32_t, 3> o = tris[k];
       std::sort(o.begin(), o.end());
-      if (o == sorted) dup = true;
+      if (o != sorted) continue;
+      dup = true;
+      // Same winding iff t is a rotation of the kept triangle.
+      const auto& q = tris[k];
+      int i = q[0] == t[0] ? 0 : q[1] == t[0] ? 1 : 2;
+      if (q[(i + 1) % 3] != t[1]) opposite[k] = 1;
     }
     if (dup) {
       ++duplicate;
@@ -161,11 +167,14 @@ void CleanMesh(MeshSoup* mesh, double merge_tolerance_m, std::map<std::string, d
     }
     bucket.push_back(static_cast<uint32_t>(tris.size()));
     tris.push_back(t);
+    opposite.push_back(0);
     ground.push_back(mesh->face_ground[f]);
     part.push_back(mesh->face_part[f]);
   }
   s["degenerate_faces_removed"] = static_cast<double>(degenerate);
   s["duplicate_faces_removed"] = static_cast<double>(duplicate);
+  s["opposite_duplicate_faces"] =
+      static_cast<double>(std::count(opposite.begin(), opposite.end(), uint8_t{1}));
 
   // Edge statistics of the welded mesh (before orientation splits anything).
   {
@@ -344,6 +353,7 @@ void CleanMesh(MeshSoup* mesh, double merge_tolerance_m, std::map<std::string, d
   mesh->face_ground = std::move(ground);
   mesh->face_part = std::move(part);
   mesh->face_component = std::move(face_comp);
+  mesh->face_opposite_duplicate = std::move(opposite);
   mesh->component_closed.resize(nc);
   for (size_t i = 0; i < nc; ++i) mesh->component_closed[i] = comps[i].open_edges == 0;
   s["faces_reoriented"] = static_cast<double>(reoriented);

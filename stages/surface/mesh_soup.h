@@ -21,6 +21,9 @@ struct MeshSoup {
   // closed (no open edge after orientation).
   std::vector<uint32_t> face_component;
   std::vector<uint8_t> component_closed;
+  // Set by CleanMesh: 1 iff the face had a duplicate with the opposite winding (dropped), i.e.
+  // it was the shared wall of two touching solids modelled with the same triangles.
+  std::vector<uint8_t> face_opposite_duplicate;
   std::string crs;                    // as written in the file ("" when it names none)
   UpAxis declared_up = UpAxis::kUnknown;  // the up axis the format declares
   std::string format;                 // "cityjson", "obj", "collada", ...

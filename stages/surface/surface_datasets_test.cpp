@@ -171,7 +171,10 @@ TEST(SurfaceDatasets, OfficeBuildingNegativeScaleKeepsNormalsOutward) {
 }
 
 TEST(SurfaceDatasets, DenHaagTileKeepsItsCrsAndTagsTheTerrain) {
-  SurfaceData d = Load("denhaag_tile01_lod2_terrain/DenHaag_01.city.json", 4.0);
+  // enclosed_samples keep: the coverage probes below are drawn on every face, party walls too.
+  SurfaceOptions keep;
+  keep.drop_enclosed = false;
+  SurfaceData d = Load("denhaag_tile01_lod2_terrain/DenHaag_01.city.json", 4.0, keep);
   CheckCommon(d, "DenHaag_01.city.json");
   EXPECT_EQ(d.crs, "EPSG:7415");
   EXPECT_EQ(d.origin[0], 78200);
@@ -204,6 +207,14 @@ TEST(SurfaceDatasets, DenHaagTileKeepsItsCrsAndTagsTheTerrain) {
   for (size_t i = 0; i < probes.size(); i += 3) worst = std::max(worst, grid.Nearest(&probes[i]));
   std::cout << "Den Haag at 4 m: worst coverage distance " << worst / 4 << " r\n";
   EXPECT_LE(worst, 1.5 * 4.0);
+
+  // The default drops the samples on party walls and other enclosed surfaces, nothing else.
+  SurfaceData dropped = Load("denhaag_tile01_lod2_terrain/DenHaag_01.city.json", 4.0);
+  EXPECT_EQ(d.stats.at("enclosed_samples_dropped"), 0);
+  EXPECT_GT(dropped.stats.at("enclosed_samples_dropped"), 0);
+  EXPECT_EQ(dropped.stats.at("enclosed_samples_dropped"),
+            static_cast<double>(d.num_samples() - dropped.num_samples()));
+  EXPECT_GE(testing::MinPairDistance(dropped.points, 4.0), 4.0);
 
   SurfaceOptions o;
   o.exclude_ground = true;

@@ -203,7 +203,7 @@ SurfaceData RunSurface(const SurfaceOptions& opt, const std::string& mesh_path) 
     for (int k = 0; k < 3; ++k) sample_normal[3 * s + k] = face_normal[3 * samples.face[s] + k];
 
   // Samples on surfaces enclosed by a closed component (docs/surface.md).
-  size_t enclosed = 0, enclosed_tested = 0;
+  size_t enclosed = 0, enclosed_tested = 0, coincident_only = 0;
   double enclosed_s = 0;
   if (opt.drop_enclosed) {
     auto e0 = std::chrono::steady_clock::now();
@@ -211,8 +211,18 @@ SurfaceData RunSurface(const SurfaceOptions& opt, const std::string& mesh_path) 
         FindEnclosedSamples(mesh.vertices, mesh.faces, mesh.face_component,
                             mesh.component_closed, samples.points, sample_normal,
                             EnclosedOffsetM(opt.sample_spacing_m));
-    enclosed = er.enclosed_count;
+    uint64_t coincident_faces = 0;
+    std::vector<uint8_t> coincident =
+        FindCoincidentSamples(mesh.vertices, mesh.faces, mesh.face_component, samples.points,
+                              samples.face, EnclosedOffsetM(opt.sample_spacing_m),
+                              &coincident_faces);
+    // Faces whose opposite-wound twin the cleaning removed are coincident with it too.
+    for (size_t s = 0; s < sampled; ++s)
+      if ((coincident[s] || mesh.face_opposite_duplicate[samples.face[s]]) && !er.enclosed[s])
+        er.enclosed[s] = 1, ++coincident_only;
+    enclosed = er.enclosed_count + coincident_only;
     enclosed_tested = er.tested;
+    out.stats["coincident_faces"] = static_cast<double>(coincident_faces);
     size_t k = 0;
     for (size_t s = 0; s < sampled; ++s) {
       if (er.enclosed[s]) continue;
@@ -226,12 +236,14 @@ SurfaceData RunSurface(const SurfaceOptions& opt, const std::string& mesh_path) 
     sample_normal.resize(3 * k);
     samples.face.resize(k);
     enclosed_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - e0).count();
-    spdlog::info("enclosed samples: {} of {} dropped ({} ray-tested, offset {} m) in {:.2f} s",
-                 enclosed, sampled, enclosed_tested, EnclosedOffsetM(opt.sample_spacing_m),
-                 enclosed_s);
+    spdlog::info("enclosed samples: {} of {} dropped ({} inside a closed part of {} ray-tested, "
+                 "{} more on faces coincident with an opposite face; offset {} m) in {:.2f} s",
+                 enclosed, sampled, enclosed - coincident_only, enclosed_tested, coincident_only,
+                 EnclosedOffsetM(opt.sample_spacing_m), enclosed_s);
   }
   out.stats["enclosed_samples_dropped"] = static_cast<double>(enclosed);
   out.stats["enclosed_samples_tested"] = static_cast<double>(enclosed_tested);
+  out.stats["enclosed_samples_coincident"] = static_cast<double>(coincident_only);
   out.stats["enclosed_seconds"] = RecordedSeconds(enclosed_s);
   const size_t m = samples.face.size();
   out.stats["sampled_area_m2"] = samples.area_m2;

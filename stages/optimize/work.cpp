@@ -679,6 +679,7 @@ bool Work::SwapLocalSearch(Rng& rng, int max_tries) {
   if (static_cast<int>(candidates.size()) > max_tries) candidates.resize(max_tries);
   bool any = false;
   std::vector<uint32_t> overlap;
+  std::vector<std::pair<double, uint32_t>> order;
   for (uint32_t q : candidates) {
     uint32_t kq = q / A;
     if (pos_[kq] < 0 || (mask_[kq] >> (q % A) & 1ull)) continue;
@@ -686,19 +687,19 @@ bool Work::SwapLocalSearch(Rng& rng, int max_tries) {
     long long d0 = deficit_;
     size_t cp = Checkpoint();
     AddPose(q, true);
-    overlap.clear();
-    for (uint64_t e = in_.pose_ptr[q]; e < in_.pose_ptr[q + 1]; ++e) {
-      uint32_t l = in_.pose_sample[e];
-      for (uint64_t f = in_.sample_ptr[l]; f < in_.sample_ptr[l + 1]; ++f) {
-        uint32_t p = in_.sample_pose[f];
-        if (p != q && (mask_[p / A] >> (p % A) & 1ull)) overlap.push_back(p);
-      }
+    CollectOverlap(q, UINT32_MAX, &overlap);
+    // Drop the photos whose loss is smallest first. Only photos removable now can be dropped
+    // (drops never make another photo removable), so the others are skipped before the
+    // costly loss computation (fast_swaps; without it every overlapping photo is scored).
+    order.clear();
+    for (uint32_t p : overlap)
+      if (!fast_swaps_ || RemovalKeepsFeasible(p)) order.push_back({CoverageLoss(p), p});
+    if (fast_swaps_ && order.empty()) {
+      // Nothing can be dropped: keep q only if it pays for itself (as the slow path would).
+      if (deficit_ <= d0 && Fitness() < f0 - kEps) any = true;
+      else Rollback(cp);
+      continue;
     }
-    std::sort(overlap.begin(), overlap.end());
-    overlap.erase(std::unique(overlap.begin(), overlap.end()), overlap.end());
-    // Drop the photos whose loss is smallest first.
-    std::vector<std::pair<double, uint32_t>> order;
-    for (uint32_t p : overlap) order.push_back({CoverageLoss(p), p});
     std::sort(order.begin(), order.end());
     overlap.clear();
     for (auto& [loss, p] : order) overlap.push_back(p);
@@ -710,6 +711,46 @@ bool Work::SwapLocalSearch(Rng& rng, int max_tries) {
     }
   }
   return any;
+}
+
+void Work::CollectOverlap(uint32_t q, uint32_t skip_viewpoint, std::vector<uint32_t>* out) {
+  const uint32_t A = in_.num_directions;
+  out->clear();
+  if (!fast_swaps_) {
+    for (uint64_t e = in_.pose_ptr[q]; e < in_.pose_ptr[q + 1]; ++e) {
+      uint32_t l = in_.pose_sample[e];
+      for (uint64_t f = in_.sample_ptr[l]; f < in_.sample_ptr[l + 1]; ++f) {
+        uint32_t p = in_.sample_pose[f];
+        if (p != q && p / A != skip_viewpoint && (mask_[p / A] >> (p % A) & 1ull)) out->push_back(p);
+      }
+    }
+    std::sort(out->begin(), out->end());
+    out->erase(std::unique(out->begin(), out->end()), out->end());
+    return;
+  }
+  // Stamps instead of sort + unique; a sample seen by q alone (count 1 after adding q) has no
+  // other selected pose and is skipped.
+  if (pose_stamp_.size() != in_.pose_ptr.size()) pose_stamp_.assign(in_.pose_ptr.size(), 0);
+  if (++stamp_ == 0) {
+    std::fill(pose_stamp_.begin(), pose_stamp_.end(), 0);
+    stamp_ = 1;
+  }
+  const uint32_t own = (mask_[q / A] >> (q % A) & 1ull) ? 1u : 0u;
+  for (uint64_t e = in_.pose_ptr[q]; e < in_.pose_ptr[q + 1]; ++e) {
+    uint32_t l = in_.pose_sample[e];
+    if (count_[l] <= own) continue;
+    uint32_t found = own;
+    for (uint64_t f = in_.sample_ptr[l]; f < in_.sample_ptr[l + 1] && found < count_[l]; ++f) {
+      uint32_t p = in_.sample_pose[f];
+      uint32_t k = p / A;
+      if (!(mask_[k] >> (p - k * A) & 1ull) || p == q) continue;
+      ++found;
+      if (k == skip_viewpoint || pose_stamp_[p] == stamp_) continue;
+      pose_stamp_[p] = stamp_;
+      out->push_back(p);
+    }
+  }
+  std::sort(out->begin(), out->end());  // the order of the slow path (ascending pose)
 }
 
 bool Work::ViewpointLocalSearch(Rng& rng, int max_tries) {
@@ -770,17 +811,12 @@ bool Work::ViewpointLocalSearch(Rng& rng, int max_tries) {
     }
     overlap.clear();
     uint64_t m = mask_[u];
+    std::vector<uint32_t> part;
     while (m) {
       uint32_t a = static_cast<uint32_t>(__builtin_ctzll(m));
       m &= m - 1;
-      uint32_t q = u * A + a;
-      for (uint64_t e = in_.pose_ptr[q]; e < in_.pose_ptr[q + 1]; ++e) {
-        uint32_t l = in_.pose_sample[e];
-        for (uint64_t f = in_.sample_ptr[l]; f < in_.sample_ptr[l + 1]; ++f) {
-          uint32_t p = in_.sample_pose[f];
-          if (p / A != u && (mask_[p / A] >> (p % A) & 1ull)) overlap.push_back(p);
-        }
-      }
+      CollectOverlap(u * A + a, u, &part);
+      overlap.insert(overlap.end(), part.begin(), part.end());
     }
     std::sort(overlap.begin(), overlap.end());
     overlap.erase(std::unique(overlap.begin(), overlap.end()), overlap.end());

@@ -100,6 +100,9 @@ class Work {
   void DropRedundant(const std::vector<uint32_t>& poses);
 
   const Helpers& helpers() const { return h_; }
+  // Faster swap search (stamped overlap lists, unremovable photos skipped before scoring).
+  // Same moves, same results; off only for the benchmark's ablation.
+  void set_fast_swaps(bool on) { fast_swaps_ = on; }
 
  private:
   enum Op : uint8_t { kAdd, kRemove, kInsert, kErase };
@@ -115,6 +118,9 @@ class Work {
   double Edge(uint32_t i, uint32_t j) const { return in_.EdgeEnergy(i, j); }
   double BestAddScore(uint32_t pose) const;
   double RecomputeEnergy() const;
+  // Selected poses other than q (and not at skip_viewpoint) sharing a sample with pose q,
+  // ascending.
+  void CollectOverlap(uint32_t q, uint32_t skip_viewpoint, std::vector<uint32_t>* out);
 
   const Helpers& h_;
   const Instance& in_;
@@ -126,7 +132,10 @@ class Work {
   double energy_ = 0, coverage_ = 0;
   long long photos_ = 0, deficit_ = 0;
   std::vector<Entry> log_;
-  std::vector<uint32_t> touched_;  // viewpoints with a nonzero mask (for Load resets)
+  std::vector<uint32_t> touched_;
+  bool fast_swaps_ = true;
+  std::vector<uint32_t> pose_stamp_;
+  uint32_t stamp_ = 0;  // viewpoints with a nonzero mask (for Load resets)
 };
 
 }  // namespace viewtour

@@ -9,6 +9,8 @@
 #include <filesystem>
 #include <set>
 
+#include "common/error.h"
+#include "common/options.h"
 #include "stages/surface/enclosed_samples.h"
 #include "stages/surface/surface_stage.h"
 #include "stages/surface/test_util.h"
@@ -230,6 +232,15 @@ TEST(EnclosedSamples, FunctionCountsPerComponentThroughCoincidentWalls) {
   // Only cube 1 closed: the others neither enclose nor change its parity.
   auto one = FindEnclosedSamples(v, f, face_component, {0, 1, 0}, points, normals, 0.05);
   EXPECT_EQ(one.enclosed, (std::vector<uint8_t>{0, 0, 0, 0, 1}));
+}
+
+TEST(EnclosedSamples, OptionDefaultsToDropAndTakesKeep) {
+  Options o("surface");
+  DeclareSurfaceOptions(o);
+  EXPECT_TRUE(SurfaceOptionsFrom(o).drop_enclosed);
+  o.Parse({"--enclosed_samples", "keep"});
+  EXPECT_FALSE(SurfaceOptionsFrom(o).drop_enclosed);
+  EXPECT_THROW(o.Parse({"--enclosed_samples", "maybe"}), UsageError);
 }
 
 TEST(EnclosedSamples, OffsetIsFivePercentOfTheSpacingAtLeastFiveCentimetres) {

@@ -88,8 +88,8 @@ void DeclareSurfaceOptions(Options& o) {
               "no samples where the normal is within this angle of straight down");
   o.AddInt("seed", 1, 0, 4294967295.0, "random seed of the sampling");
   o.AddString("enclosed_samples", "drop", {"drop", "keep"},
-              "drop: no samples on surfaces inside a closed part of the model (shared walls, "
-              "walls facing into a neighbour), which no camera can see");
+              "drop: no samples on surfaces the model encloses (inside a closed part, or on a "
+              "face coincident with an opposite one: party walls), which no camera can see");
   AddCommonOptions(o);
 }
 

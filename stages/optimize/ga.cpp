@@ -48,7 +48,11 @@ struct Ga {
 
   Ga(const Instance& instance, const GaOptions& options)
       : in(instance), opt(options), helpers(instance, options.neighbours),
-        works([this] { return Work(helpers); }) {}
+        works([this] {
+          Work w(helpers);
+          w.set_fast_swaps(opt.fast_swaps);
+          return w;
+        }) {}
 
   bool additions() const { return opt.ls_photos || opt.ls_swaps || opt.ls_viewpoints; }
 
@@ -66,6 +70,7 @@ struct Ga {
       changed |= w.TourLocalSearch();
       if (!changed) break;
     }
+    if (opt.tour_kicks > 0 && !OutOfTime()) w.TourKicks(rng, opt.tour_kicks);
   }
 
   Individual greedy_seed;  // set when seed_greedy: later initial individuals perturb it
@@ -431,6 +436,7 @@ GaOptions GaPreset(const std::string& preset) {
   o.stagnation = 40;
   o.restart_after = 15;
   o.seed_greedy = true;
+  o.tour_kicks = 200;
   return o;
 }
 

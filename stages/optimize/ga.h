@@ -28,6 +28,8 @@ struct GaOptions {
   int restart_after = 0;       // re-seed all but the best after this many stale generations (0: never)
   double time_limit_s = 0;     // wall-clock limit (0: none); stops after a full generation
   bool seed_greedy = false;    // put the greedy baseline's solution into the initial population
+  int tour_kicks = 0;          // double-bridge kicks of the iterated tour search per improved individual
+  bool fast_swaps = true;      // faster overlap lists in the swap search (same results; speed only)
   int neighbours = 10;         // neighbour-list length for tour moves
   uint64_t seed = 1;
 };

@@ -41,6 +41,8 @@ GaOptions GaFromOptions(const Options& o, const std::string& preset) {
   set_int("stagnation", ga.stagnation);
   set_int("restart_after", ga.restart_after);
   set_int("neighbours", ga.neighbours);
+  set_int("tour_kicks", ga.tour_kicks);
+  set_bool("fast_swaps", ga.fast_swaps);
   set_bool("seed_greedy", ga.seed_greedy);
   ga.time_limit_s = o.GetDouble("time_limit");
   ga.seed = static_cast<uint64_t>(o.GetInt("seed"));
@@ -115,6 +117,9 @@ void AddOptimizeOptions(Options& o) {
   o.AddInt("stagnation", d.stagnation, 0, 1e9, "stop after this many generations without improvement (0: never)");
   o.AddInt("restart_after", d.restart_after, 0, 1e9, "restart all but the best after this many stale generations");
   o.AddBool("seed_greedy", d.seed_greedy, "default-preset addition: the greedy solution joins the initial population");
+  o.AddInt("tour_kicks", d.tour_kicks, 0, 1e9,
+           "default-preset addition: double-bridge kicks of the iterated tour search per improved individual");
+  o.AddBool("fast_swaps", d.fast_swaps, "faster overlap lists in the swap search (same results; speed only)");
   o.AddInt("neighbours", d.neighbours, 1, 1000, "neighbour-list length for tour moves");
   o.AddString("write_mps", "", {}, "mip: also write the model to this MPS file", false);
   o.AddBool("branch_and_cut", true, "mip: lazy subtour cuts (true) or the single-commodity flow");

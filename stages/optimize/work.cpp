@@ -608,6 +608,48 @@ bool Work::TourLocalSearch() {
   return changed_any;
 }
 
+bool Work::TourKicks(Rng& rng, int kicks) {
+  const size_t s = tour_.size();
+  if (s < 8 || kicks <= 0) return false;
+  TourLocalSearch();
+  std::vector<uint32_t> best = tour_;
+  double best_e = energy_;
+  bool any = false;
+  for (int kick = 0; kick < kicks; ++kick) {
+    // Double bridge without reversal (valid for asymmetric costs): t0..ti | B | C | rest ->
+    // t0..ti | C | B | rest, with B and C of 1 to max(3, s/4) stops each.
+    const size_t max_len = std::max<size_t>(3, s / 4);
+    size_t lb = 1 + rng() % max_len, lc = 1 + rng() % max_len;
+    if (lb + lc >= s) continue;
+    size_t i = rng() % (s - lb - lc);  // B = [i+1, i+lb], C = [i+lb+1, i+lb+lc]
+    size_t j = i + lb, k = i + lb + lc;
+    uint32_t ti = tour_[i], tj = tour_[j], tk = tour_[k], tk1 = tour_[(k + 1) % s];
+    if (!std::isfinite(Edge(ti, tour_[j + 1])) || !std::isfinite(Edge(tk, tour_[i + 1])) ||
+        !std::isfinite(Edge(tj, tk1)))
+      continue;
+    std::vector<uint32_t> next(tour_.begin(), tour_.begin() + static_cast<std::ptrdiff_t>(i + 1));
+    next.insert(next.end(), tour_.begin() + static_cast<std::ptrdiff_t>(j + 1),
+                tour_.begin() + static_cast<std::ptrdiff_t>(k + 1));
+    next.insert(next.end(), tour_.begin() + static_cast<std::ptrdiff_t>(i + 1),
+                tour_.begin() + static_cast<std::ptrdiff_t>(j + 1));
+    next.insert(next.end(), tour_.begin() + static_cast<std::ptrdiff_t>(k + 1), tour_.end());
+    tour_ = std::move(next);
+    RebuildPositions();
+    TourLocalSearch();
+    if (energy_ < best_e - 1e-9) {
+      best = tour_;
+      best_e = energy_;
+      any = true;
+    } else {
+      tour_ = best;
+      RebuildPositions();
+      energy_ = best_e;
+    }
+  }
+  log_.clear();
+  return any;
+}
+
 void Work::DropRedundant(const std::vector<uint32_t>& poses) {
   const uint32_t A = in_.num_directions;
   const auto& w = in_.weights;

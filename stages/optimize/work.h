@@ -90,6 +90,9 @@ class Work {
   // Tour local search: or-opt (segments 1-3), or-3opt segment swap without reversal, 2-opt with
   // the reversed segment's cost from prefix sums. Returns true if the tour changed.
   bool TourLocalSearch();
+  // Iterated tour local search: `kicks` random double bridges (segment swaps without reversal),
+  // each followed by TourLocalSearch, kept when the energy falls. Clears the log.
+  bool TourKicks(Rng& rng, int kicks);
   // Photo moves: drop redundant photos and add improving ones until no change.
   bool PhotoLocalSearch();
   // Add-then-drop swaps over the poses at visited viewpoints.

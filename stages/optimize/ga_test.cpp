@@ -19,6 +19,7 @@
 #include "common/instance.h"
 #include "stages/optimize/ga.h"
 #include "stages/optimize/mip.h"
+#include "stages/optimize/work.h"
 
 namespace viewtour {
 namespace {
@@ -232,6 +233,51 @@ TEST(Ga, SameSeedSameSolutionForAnyThreadCount) {
   }
   EXPECT_EQ(one.tour, two.tour);
   EXPECT_EQ(one.photos, two.photos);
+}
+
+// The stamped overlap lists of the swap search are a speed-up only: same solution as without.
+TEST(Ga, FastSwapsChangeNothingButSpeed) {
+  Instance in = Build(MakeSynthetic(13, 40, 6, 80, 30, 0.08));
+  GaOptions o = Preset("default", 4);
+  o.generations = 6;
+  o.stagnation = 0;
+  Solution fast = RunGa(in, o).solution;
+  o.fast_swaps = false;
+  Solution slow = RunGa(in, o).solution;
+  EXPECT_EQ(fast.tour, slow.tour);
+  EXPECT_EQ(fast.photos, slow.photos);
+}
+
+// The iterated tour search keeps the viewpoint set and the photos, never raises the energy, and
+// its running energy is the evaluator's.
+TEST(Ga, TourKicksNeverRaiseTheEnergy) {
+  Instance in = Build(MakeSynthetic(17, 40, 6, 80, 40, 0.08));
+  ASSERT_TRUE(InfeasibilityReasons(in).empty());
+  Solution g = RunGreedy(in).solution;
+  Helpers helpers(in, 10);
+  Work w(helpers);
+  Individual ind;
+  ind.tour = g.tour;
+  ind.mask.assign(g.tour.size(), 0);
+  for (auto [k, a] : g.photos)
+    for (size_t i = 0; i < g.tour.size(); ++i)
+      if (g.tour[i] == k) ind.mask[i] |= 1ull << a;
+  w.Load(ind);
+  ASSERT_GE(w.tour().size(), 8u);
+  double before = w.energy();
+  std::vector<uint32_t> set_before(w.tour().begin(), w.tour().end());
+  std::sort(set_before.begin(), set_before.end());
+  Rng rng = MakeRng(1, 2, 3);
+  w.TourKicks(rng, 100);
+  EXPECT_LE(w.energy(), before + 1e-9);
+  std::vector<uint32_t> set_after(w.tour().begin(), w.tour().end());
+  std::sort(set_after.begin(), set_after.end());
+  EXPECT_EQ(set_before, set_after);
+  EXPECT_EQ(w.tour()[0], 0u);
+  Evaluation ev = Evaluate(in, w.ToSolution());
+  EXPECT_TRUE(ev.feasible) << (ev.violations.empty() ? "" : ev.violations[0]);
+  EXPECT_NEAR(ev.energy_j, w.energy(), 1e-6 * std::max(1.0, w.energy()));
+  EXPECT_NEAR(ev.fitness, w.Fitness(), 1e-9);
 }
 
 // ---- The stage as a process.

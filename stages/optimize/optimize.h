@@ -9,7 +9,7 @@
 
 namespace viewtour {
 
-constexpr const char* kOptimizeVersion = "0.1.0";
+constexpr const char* kOptimizeVersion = "0.2.0";
 
 // Declares every option of viewtour-optimize (solver, preset, seed, GA parameters, switches).
 void AddOptimizeOptions(Options& options);

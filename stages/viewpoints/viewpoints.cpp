@@ -503,6 +503,9 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
   // 4. Coverage repair: count each sample's poses against V with visibility's default rules;
   //    for samples below min_views, add extra candidates around their normal that see them.
   size_t repaired = 0, under_before = 0, under_after = 0;
+  std::vector<int> diag_place_fail, diag_sees_fail, diag_spacing;
+  std::vector<uint8_t> diag_valid;
+  size_t diag_no_slot_place = 0, diag_no_slot_sees = 0, diag_spacing_blocked = 0, diag_other = 0;
   if (opt.coverage_repair > 0 && m > 0) {
     PoseCounter counter(out, scene, safety, 2 * d_view, 70.0, 0.05);
     std::vector<uint32_t> targets;
@@ -528,6 +531,10 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
       const int kSlots = 25;
       std::vector<Eigen::Vector3d> rpos(targets.size() * kSlots);
       std::vector<uint8_t> rvalid(targets.size() * kSlots, 0);
+      // Diagnostics per target: slots with no clear position, slots whose position does not see it.
+      diag_place_fail.assign(targets.size(), 0);
+      diag_sees_fail.assign(targets.size(), 0);
+      diag_spacing.assign(targets.size(), 0);
       tbb::parallel_for(tbb::blocked_range<size_t>(0, targets.size(), 16), [&](const tbb::blocked_range<size_t>& r) {
         for (size_t i = r.begin(); i != r.end(); ++i) {
           uint32_t l = targets[i];
@@ -556,17 +563,24 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
               // The standoff, else closer ones (3x, 2x the safety distance) in tight spaces.
               Eigen::Vector3d c;
               bool ok = false;
+              bool placed_any = false;
               for (double standoff : {d_view, 3 * safety, 2 * safety}) {
                 if (standoff > d_view || standoff < safety) continue;
-                ok = place(w, n, dir, &c, standoff) && counter.Sees(w, n, c);
+                bool placed = place(w, n, dir, &c, standoff);
+                placed_any |= placed;
+                ok = placed && counter.Sees(w, n, c);
                 if (ok) break;
               }
-              if (!ok) continue;
+              if (!ok) {
+                ++(placed_any ? diag_sees_fail[i] : diag_place_fail[i]);
+                continue;
+              }
               rpos[i * kSlots + e * 5 + a] = c;
               rvalid[i * kSlots + e * 5 + a] = 1;
             }
         }
       });
+      diag_valid = rvalid;
       // Sequentially, in a fixed pseudo-random order of the samples: add a sample's repair
       // candidates (dart throwing, spacing halved each round) until it has min_views poses,
       // counting the poses that viewpoints added in this round already give it.
@@ -592,7 +606,10 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
         for (int j = 0; j < kSlots && count < kMinViews; ++j) {
           if (!rvalid[i * kSlots + j]) continue;
           const Eigen::Vector3d& c = rpos[i * kSlots + j];
-          if (all.AnyWithin(c, rspacing)) continue;
+          if (all.AnyWithin(c, rspacing)) {
+            ++diag_spacing[i];
+            continue;
+          }
           if (scene.Inside(c)) continue;
           all.Insert(c);
           added.Insert(c);
@@ -609,6 +626,17 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
         for (size_t i = r.begin(); i != r.end(); ++i) under[i] = counter.Count(surface, targets[i], kMinViews) < kMinViews;
       });
       for (auto u : under) under_after += u;
+      if (diag_place_fail.size() == targets.size()) {
+        for (size_t i = 0; i < targets.size(); ++i) {
+          if (!under[i]) continue;
+          int valid_slots = 0;
+          for (int j = 0; j < 25; ++j) valid_slots += diag_valid[i * 25 + j];
+          if (valid_slots == 0 && diag_sees_fail[i] == 0) ++diag_no_slot_place;
+          else if (valid_slots == 0) ++diag_no_slot_sees;
+          else if (diag_spacing[i] > 0) ++diag_spacing_blocked;
+          else ++diag_other;
+        }
+      }
     }
   }
 
@@ -623,6 +651,10 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
   out.stats["repair_viewpoints"] = double(repaired);
   out.stats["under_observed_before_repair"] = double(under_before);
   out.stats["under_observed_after_repair"] = double(under_after);
+  out.stats["repair_left_no_clear_slot"] = double(diag_no_slot_place);
+  out.stats["repair_left_no_seeing_slot"] = double(diag_no_slot_sees);
+  out.stats["repair_left_spacing_blocked"] = double(diag_spacing_blocked);
+  out.stats["repair_left_other"] = double(diag_other);
   out.stats["ground_from_faces"] = ground.from_ground_faces() ? 1 : 0;
   out.stats["start_x"] = start.x(), out.stats["start_y"] = start.y(), out.stats["start_z"] = start.z();
   return out;
@@ -645,6 +677,12 @@ void RunViewpointsStage(const Options& options, const std::string& producer) {
   spdlog::info("{} viewpoints ({} clear candidates, spacing {:.2f} m, d_view {:.2f} m), {} directions -> {}",
                data.num_viewpoints(), data.stats["num_candidates_clear"], data.stats["viewpoint_spacing_used"],
                data.stats["d_view_m"], data.num_directions(), output);
+  spdlog::info("coverage repair: {} viewpoints added; under-observed samples {} before, {} after "
+               "(left: {} no clear slot, {} no seeing slot, {} spacing-blocked, {} other)",
+               data.stats["repair_viewpoints"], data.stats["under_observed_before_repair"],
+               data.stats["under_observed_after_repair"], data.stats["repair_left_no_clear_slot"],
+               data.stats["repair_left_no_seeing_slot"], data.stats["repair_left_spacing_blocked"],
+               data.stats["repair_left_other"]);
 }
 
 }  // namespace viewtour

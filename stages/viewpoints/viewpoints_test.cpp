@@ -140,6 +140,27 @@ TEST(Viewpoints, CoverageRepairAddsViewpointsForAHiddenCourtyard) {
   EXPECT_TRUE(std::equal(plain.positions.begin(), plain.positions.end(), repaired.positions.begin()));
 }
 
+TEST(Viewpoints, RepairReportsWhyBuriedSamplesStayUnderObserved) {
+  // A ground-tagged terrain sheet at z = 1.5 m over the whole scene buries the lowest wall row
+  // (z = 1 m): no viewpoint above the sheet sees it, and the stats say why for each sample left.
+  SurfaceData s = BoxScene();
+  uint32_t b = uint32_t(s.num_vertices());
+  s.vertices.insert(s.vertices.end(), {-100, -100, 1.5, 100, -100, 1.5, 100, 100, 1.5, -100, 100, 1.5});
+  s.faces.insert(s.faces.end(), {b, b + 1, b + 2, b, b + 2, b + 3});
+  s.face_ground.insert(s.face_ground.end(), {1, 1});
+  size_t buried = 0;
+  for (size_t l = 0; l < s.num_samples(); ++l)
+    if (!s.face_ground[s.sample_face[l]] && s.points[3 * l + 2] < 1.5) ++buried;
+  ASSERT_EQ(buried, 74u);  // one row: 4 x 10 samples around the first box, 2 x (7 + 10) around the second
+  ViewpointsOptions o;
+  ViewpointsData v = RunViewpoints(o, s);
+  double after = v.stats.at("under_observed_after_repair");
+  EXPECT_GE(after, double(buried));
+  double no_slot = v.stats.at("repair_left_no_clear_slot") + v.stats.at("repair_left_no_seeing_slot");
+  EXPECT_GE(no_slot, double(buried));
+  EXPECT_EQ(no_slot + v.stats.at("repair_left_spacing_blocked") + v.stats.at("repair_left_other"), after);
+}
+
 TEST(Viewpoints, DeterministicForAnyThreadCount) {
   SurfaceData s = BoxScene();
   ViewpointsOptions o;

@@ -4,7 +4,10 @@
 // point is safety_distance clear of the mesh (where a viewpoint could stand). Samples
 // that are not open (walls shared by adjacent buildings, walls under overlapping roofs, gaps
 // narrower than twice the safety distance) cannot be seen from any viewpoint the viewpoints
-// stage may use. Used by tools/quality-coverage.
+// stage may use. "Buried" samples lie under a ground-tagged face: a ray straight up from the
+// sample meets the underside of the terrain, or a downward-facing ground face (a building's
+// base) within 1 m; they are typically the lowest sample row of walls whose base is modelled
+// below the terrain, and no viewpoint above ground sees them. Used by tools/quality-coverage.
 //   quality-report --surface surface.h5 --visibility visibility.h5 [--safety_distance 5]
 #include <cmath>
 #include <cstdio>
@@ -44,7 +47,7 @@ int main(int argc, char** argv) {
     RayScene scene(s.vertices, s.faces);
     const size_t m = s.num_samples();
     const bool tagged = s.face_ground.size() == s.num_faces();
-    std::vector<uint8_t> open(m, 0), ground(m, 0);
+    std::vector<uint8_t> open(m, 0), ground(m, 0), buried(m, 0);
     const double kDeg = M_PI / 180, thetas[5] = {0, 20, 40, 60, 70};
     const int counts[5] = {1, 6, 10, 12, 12};
     tbb::parallel_for(tbb::blocked_range<size_t>(0, m, 256), [&](const tbb::blocked_range<size_t>& r) {
@@ -53,6 +56,10 @@ int main(int argc, char** argv) {
         Eigen::Vector3d w(s.points[3 * l], s.points[3 * l + 1], s.points[3 * l + 2]);
         Eigen::Vector3d n(s.normals[3 * l], s.normals[3 * l + 1], s.normals[3 * l + 2]);
         n.normalize();
+        RayScene::Hit up;
+        if (tagged && scene.Intersect(w + 0.01 * n, Eigen::Vector3d::UnitZ(), 0, 1e6, &up) &&
+            s.face_ground[up.face] && (up.normal.z() > 0 || up.t <= 1.0))
+          buried[l] = 1;
         Eigen::Vector3d e = std::abs(n.x()) > 0.9 ? Eigen::Vector3d::UnitY() : Eigen::Vector3d::UnitX();
         Eigen::Vector3d t1 = n.cross(e).normalized(), t2 = n.cross(t1);
         for (int i = 0; i < 5 && !open[l]; ++i)
@@ -65,20 +72,24 @@ int main(int argc, char** argv) {
           }
       }
     });
-    size_t ng = 0, ng_ok = 0, ng_open = 0, ng_open_ok = 0;
+    size_t ng = 0, ng_ok = 0, ng_open = 0, ng_open_ok = 0, ng_buried = 0, ng_buried_ok = 0;
     for (size_t l = 0; l < m; ++l) {
       if (ground[l]) continue;
       ++ng, ng_ok += v.constrained[l];
       if (open[l]) ++ng_open, ng_open_ok += v.constrained[l];
+      if (buried[l]) ++ng_buried, ng_buried_ok += v.constrained[l];
       if (list && open[l] && !v.constrained[l] && (ng_open - ng_open_ok) % list == 0) {
         std::printf("open unconstrained %zu: %.1f %.1f %.1f n %.2f %.2f %.2f views %u\n", l, s.points[3 * l],
                     s.points[3 * l + 1], s.points[3 * l + 2], s.normals[3 * l], s.normals[3 * l + 1],
                     s.normals[3 * l + 2], v.view_count[l]);
       }
     }
-    std::printf("samples %zu non_ground %zu constrained %.2f%% open %zu (%.1f%%) open_constrained %.2f%% nnz %zu poses %zu\n",
+    const size_t unburied = ng - ng_buried, unburied_ok = ng_ok - ng_buried_ok;
+    std::printf("samples %zu non_ground %zu constrained %.2f%% open %zu (%.1f%%) open_constrained %.2f%% nnz %zu poses %zu"
+                " buried %zu unburied_constrained %.2f%%\n",
                 m, ng, ng ? 100.0 * ng_ok / ng : 0.0, ng_open, ng ? 100.0 * ng_open / ng : 0.0,
-                ng_open ? 100.0 * ng_open_ok / ng_open : 0.0, v.nnz(), v.num_poses());
+                ng_open ? 100.0 * ng_open_ok / ng_open : 0.0, v.nnz(), v.num_poses(), ng_buried,
+                unburied ? 100.0 * unburied_ok / unburied : 0.0);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "quality-report: error: %s\n", e.what());
     return 3;

@@ -256,4 +256,42 @@ std::vector<uint8_t> FindCoincidentSamples(const std::vector<double>& vertices,
   return marked;
 }
 
+std::vector<uint8_t> FindBuriedSamples(const std::vector<double>& vertices,
+                                       const std::vector<uint32_t>& faces,
+                                       const std::vector<uint8_t>& face_ground,
+                                       const std::vector<double>& points,
+                                       const std::vector<float>& normals, double offset_m,
+                                       double base_reach_m) {
+  const size_t m = points.size() / 3, nf = faces.size() / 3;
+  std::vector<uint8_t> buried(m, 0);
+  // The ground-tagged faces alone, in their original order (ground_face maps back).
+  std::vector<uint32_t> ground_faces, ground_face;
+  for (size_t f = 0; f < nf && f < face_ground.size(); ++f) {
+    if (!face_ground[f]) continue;
+    ground_face.push_back(static_cast<uint32_t>(f));
+    for (int k = 0; k < 3; ++k) ground_faces.push_back(faces[3 * f + k]);
+  }
+  if (m == 0 || ground_face.empty()) return buried;
+  // Orientation from the vertices: Embree's geometric normal follows its own convention.
+  std::vector<uint8_t> faces_up(ground_face.size(), 0);
+  for (size_t g = 0; g < ground_face.size(); ++g) {
+    const double* a = &vertices[3 * ground_faces[3 * g]];
+    const double* b = &vertices[3 * ground_faces[3 * g + 1]];
+    const double* c = &vertices[3 * ground_faces[3 * g + 2]];
+    const double nz = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
+    faces_up[g] = nz > 0;
+  }
+  RayScene scene(vertices, ground_faces);
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, m, 512), [&](const tbb::blocked_range<size_t>& r) {
+    for (size_t s = r.begin(); s != r.end(); ++s) {
+      Eigen::Vector3d q;
+      for (int a = 0; a < 3; ++a) q[a] = points[3 * s + a] + offset_m * normals[3 * s + a];
+      RayScene::Hit hit;
+      if (!scene.Intersect(q, Eigen::Vector3d::UnitZ(), 0, 1e7, &hit)) continue;
+      if (faces_up[hit.face] || hit.t <= base_reach_m) buried[s] = 1;
+    }
+  });
+  return buried;
+}
+
 }  // namespace viewtour

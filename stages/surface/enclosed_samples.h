@@ -43,4 +43,18 @@ std::vector<uint8_t> FindCoincidentSamples(const std::vector<double>& vertices,
                                            const std::vector<uint32_t>& sample_face,
                                            double offset_m, uint64_t* faces_flagged = nullptr);
 
+// Samples buried under the terrain (or under a building's base), which no viewpoint above
+// ground can see: sample s is marked iff the ray straight up (+z) from
+// q = points[s] + offset_m * normals[s] first meets a ground-tagged face (face_ground[f] != 0;
+// other faces are not in the ray scene) that either faces up (its normal from the vertex
+// winding, (b − a) × (c − a), has z > 0: q is under the terrain's surface) or faces down (a
+// base) at a distance ≤ base_reach_m. Returns m flags (m = points.size() / 3); all 0 when no
+// face is ground-tagged (no ray is cast). Parallel (TBB), deterministic.
+std::vector<uint8_t> FindBuriedSamples(const std::vector<double>& vertices,
+                                       const std::vector<uint32_t>& faces,
+                                       const std::vector<uint8_t>& face_ground,
+                                       const std::vector<double>& points,
+                                       const std::vector<float>& normals, double offset_m = 0.01,
+                                       double base_reach_m = 1.0);
+
 }  // namespace viewtour

@@ -171,9 +171,11 @@ TEST(SurfaceDatasets, OfficeBuildingNegativeScaleKeepsNormalsOutward) {
 }
 
 TEST(SurfaceDatasets, DenHaagTileKeepsItsCrsAndTagsTheTerrain) {
-  // enclosed_samples keep: the coverage probes below are drawn on every face, party walls too.
+  // enclosed_samples and buried_samples keep: the coverage probes below are drawn on every
+  // face, party walls and walls under the terrain too.
   SurfaceOptions keep;
   keep.drop_enclosed = false;
+  keep.drop_buried = false;
   SurfaceData d = Load("denhaag_tile01_lod2_terrain/DenHaag_01.city.json", 4.0, keep);
   CheckCommon(d, "DenHaag_01.city.json");
   EXPECT_EQ(d.crs, "EPSG:7415");
@@ -208,11 +210,15 @@ TEST(SurfaceDatasets, DenHaagTileKeepsItsCrsAndTagsTheTerrain) {
   std::cout << "Den Haag at 4 m: worst coverage distance " << worst / 4 << " r\n";
   EXPECT_LE(worst, 1.5 * 4.0);
 
-  // The default drops the samples on party walls and other enclosed surfaces, nothing else.
+  // The default drops the samples on party walls and other enclosed surfaces, and those buried
+  // under the terrain or a building's base, nothing else.
   SurfaceData dropped = Load("denhaag_tile01_lod2_terrain/DenHaag_01.city.json", 4.0);
   EXPECT_EQ(d.stats.at("enclosed_samples_dropped"), 0);
+  EXPECT_EQ(d.stats.at("buried_samples_dropped"), 0);
   EXPECT_GT(dropped.stats.at("enclosed_samples_dropped"), 0);
-  EXPECT_EQ(dropped.stats.at("enclosed_samples_dropped"),
+  EXPECT_GT(dropped.stats.at("buried_samples_dropped"), 0);
+  EXPECT_EQ(dropped.stats.at("enclosed_samples_dropped") +
+                dropped.stats.at("buried_samples_dropped"),
             static_cast<double>(d.num_samples() - dropped.num_samples()));
   EXPECT_GE(testing::MinPairDistance(dropped.points, 4.0), 4.0);
 

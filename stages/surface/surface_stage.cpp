@@ -21,6 +21,10 @@ namespace fs = std::filesystem;
 constexpr double kPi = 3.14159265358979323846;
 // Re-centring: the origin is the bounding-box minimum floored to this many metres.
 constexpr double kOriginStepM = 100.0;
+// Buried-sample test (docs/surface.md): ray origin offset along the normal, and how far above
+// a sample a downward-facing ground face (a building's base) still buries it.
+constexpr double kBuriedOffsetM = 0.01;
+constexpr double kBuriedBaseReachM = 1.0;
 
 const char* AxisName(UpAxis a) {
   switch (a) {
@@ -66,7 +70,7 @@ void CheckOutputWritable(const std::string& output) {
 double EnclosedOffsetM(double sample_spacing_m) { return std::max(0.05, 0.05 * sample_spacing_m); }
 
 StageInfo SurfaceStageInfo() {
-  return {"viewtour-surface", "0.2.0",
+  return {"viewtour-surface", "0.3.0",
           "mesh file -> cleaned mesh and Poisson-disk surface samples (surface.h5)"};
 }
 
@@ -90,6 +94,9 @@ void DeclareSurfaceOptions(Options& o) {
   o.AddString("enclosed_samples", "drop", {"drop", "keep"},
               "drop: no samples on surfaces the model encloses (inside a closed part, or on a "
               "face coincident with an opposite one: party walls), which no camera can see");
+  o.AddString("buried_samples", "drop", {"drop", "keep"},
+              "drop: no samples buried under the terrain or a building's base (a ray straight "
+              "up meets a ground-tagged face from below, or a downward ground face within 1 m)");
   AddCommonOptions(o);
 }
 
@@ -113,6 +120,7 @@ SurfaceOptions SurfaceOptionsFrom(const Options& o) {
   s.downward_cutoff_deg = o.GetDouble("downward_cutoff_deg");
   s.seed = static_cast<uint64_t>(o.GetInt("seed"));
   s.drop_enclosed = o.GetString("enclosed_samples") == "drop";
+  s.drop_buried = o.GetString("buried_samples") == "drop";
   return s;
 }
 
@@ -202,6 +210,22 @@ SurfaceData RunSurface(const SurfaceOptions& opt, const std::string& mesh_path) 
   for (size_t s = 0; s < sampled; ++s)
     for (int k = 0; k < 3; ++k) sample_normal[3 * s + k] = face_normal[3 * samples.face[s] + k];
 
+  // Removes the samples with drop[s] != 0, keeping the order of the others.
+  auto drop_marked = [&](const std::vector<uint8_t>& drop) {
+    size_t k = 0;
+    for (size_t s = 0; s < samples.face.size(); ++s) {
+      if (drop[s]) continue;
+      for (int a = 0; a < 3; ++a) {
+        samples.points[3 * k + a] = samples.points[3 * s + a];
+        sample_normal[3 * k + a] = sample_normal[3 * s + a];
+      }
+      samples.face[k++] = samples.face[s];
+    }
+    samples.points.resize(3 * k);
+    sample_normal.resize(3 * k);
+    samples.face.resize(k);
+  };
+
   // Samples on surfaces enclosed by a closed component (docs/surface.md).
   size_t enclosed = 0, enclosed_tested = 0, coincident_only = 0;
   double enclosed_s = 0;
@@ -223,18 +247,7 @@ SurfaceData RunSurface(const SurfaceOptions& opt, const std::string& mesh_path) 
     enclosed = er.enclosed_count + coincident_only;
     enclosed_tested = er.tested;
     out.stats["coincident_faces"] = static_cast<double>(coincident_faces);
-    size_t k = 0;
-    for (size_t s = 0; s < sampled; ++s) {
-      if (er.enclosed[s]) continue;
-      for (int a = 0; a < 3; ++a) {
-        samples.points[3 * k + a] = samples.points[3 * s + a];
-        sample_normal[3 * k + a] = sample_normal[3 * s + a];
-      }
-      samples.face[k++] = samples.face[s];
-    }
-    samples.points.resize(3 * k);
-    sample_normal.resize(3 * k);
-    samples.face.resize(k);
+    drop_marked(er.enclosed);
     enclosed_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - e0).count();
     spdlog::info("enclosed samples: {} of {} dropped ({} inside a closed part of {} ray-tested, "
                  "{} more on faces coincident with an opposite face; offset {} m) in {:.2f} s",
@@ -245,6 +258,22 @@ SurfaceData RunSurface(const SurfaceOptions& opt, const std::string& mesh_path) 
   out.stats["enclosed_samples_tested"] = static_cast<double>(enclosed_tested);
   out.stats["enclosed_samples_coincident"] = static_cast<double>(coincident_only);
   out.stats["enclosed_seconds"] = RecordedSeconds(enclosed_s);
+
+  // Samples buried under a ground-tagged face (docs/surface.md); no rays without ground faces.
+  size_t buried = 0;
+  if (opt.drop_buried && ground_faces > 0) {
+    auto b0 = std::chrono::steady_clock::now();
+    const size_t before = samples.face.size();
+    std::vector<uint8_t> marked = FindBuriedSamples(mesh.vertices, mesh.faces, mesh.face_ground,
+                                                    samples.points, sample_normal, kBuriedOffsetM,
+                                                    kBuriedBaseReachM);
+    for (uint8_t b : marked) buried += b;
+    drop_marked(marked);
+    spdlog::info("buried samples: {} of {} dropped (under a ground-tagged face) in {:.2f} s",
+                 buried, before,
+                 std::chrono::duration<double>(std::chrono::steady_clock::now() - b0).count());
+  }
+  out.stats["buried_samples_dropped"] = static_cast<double>(buried);
   const size_t m = samples.face.size();
   out.stats["sampled_area_m2"] = samples.area_m2;
   out.stats["candidates"] = static_cast<double>(samples.candidates);

@@ -22,6 +22,7 @@ struct SurfaceOptions {
   double downward_cutoff_deg = 10;
   uint64_t seed = 1;
   bool drop_enclosed = true;       // enclosed_samples: drop (samples on surfaces no camera sees)
+  bool drop_buried = true;         // buried_samples: drop (samples under a ground-tagged face)
 };
 
 // Offset along the normal of the enclosed-sample test: max(0.05 m, 0.05 × spacing).

@@ -238,35 +238,26 @@ void Work::Rollback(size_t checkpoint) {
   }
 }
 
-double Work::CoverageGain(uint32_t pose) const {
+// Weighted hemisphere points of `pose` whose cover count equals `count`: 0 = what a new photo
+// would add, 1 = what removing the photo would lose.
+double Work::CoverageAtCount(uint32_t pose, uint16_t count) const {
   const uint32_t K = in_.num_hemi;
-  double gain = 0;
+  double sum = 0;
   for (uint64_t e = in_.pose_ptr[pose]; e < in_.pose_ptr[pose + 1]; ++e) {
     uint32_t l = in_.pose_sample[e], m = in_.pose_hemi[e];
     const uint16_t* hc = &hcount_[static_cast<size_t>(l) * K];
     while (m) {
       uint32_t h = static_cast<uint32_t>(__builtin_ctz(m));
       m &= m - 1;
-      if (hc[h] == 0) gain += static_cast<double>(in_.gamma[h]);
+      if (hc[h] == count) sum += static_cast<double>(in_.gamma[h]);
     }
   }
-  return gain;
+  return sum;
 }
 
-double Work::CoverageLoss(uint32_t pose) const {
-  const uint32_t K = in_.num_hemi;
-  double loss = 0;
-  for (uint64_t e = in_.pose_ptr[pose]; e < in_.pose_ptr[pose + 1]; ++e) {
-    uint32_t l = in_.pose_sample[e], m = in_.pose_hemi[e];
-    const uint16_t* hc = &hcount_[static_cast<size_t>(l) * K];
-    while (m) {
-      uint32_t h = static_cast<uint32_t>(__builtin_ctz(m));
-      m &= m - 1;
-      if (hc[h] == 1) loss += static_cast<double>(in_.gamma[h]);
-    }
-  }
-  return loss;
-}
+double Work::CoverageGain(uint32_t pose) const { return CoverageAtCount(pose, 0); }
+
+double Work::CoverageLoss(uint32_t pose) const { return CoverageAtCount(pose, 1); }
 
 int Work::DeficitHelp(uint32_t pose) const {
   int help = 0;

@@ -68,6 +68,7 @@ class Work {
   // Deltas without editing.
   double CoverageGain(uint32_t pose) const;      // weighted coverage a new photo adds
   double CoverageLoss(uint32_t pose) const;      // weighted coverage lost by removing a photo
+  double CoverageAtCount(uint32_t pose, uint16_t count) const;
   int DeficitHelp(uint32_t pose) const;          // missing views a new photo supplies
   bool RemovalKeepsFeasible(uint32_t pose) const;  // no constrained sample drops below kappa
   // Cheapest insertion of k: energy delta and position (SIZE_MAX when no position has both edges).

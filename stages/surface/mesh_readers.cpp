@@ -127,13 +127,7 @@ std::string NormalizeCrs(const std::string& crs) {
 UpAxis GuessUpAxis(const MeshSoup& mesh) {
   double score[2] = {0, 0};  // Y, Z
   for (size_t f = 0; f < mesh.num_faces(); ++f) {
-    const double* a = &mesh.vertices[3 * mesh.faces[3 * f]];
-    const double* b = &mesh.vertices[3 * mesh.faces[3 * f + 1]];
-    const double* c = &mesh.vertices[3 * mesh.faces[3 * f + 2]];
-    double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
-    double v[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
-    double n[3] = {u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2],
-                   u[0] * v[1] - u[1] * v[0]};
+    const std::array<double, 3> n = FaceCross(mesh, f);
     double len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
     if (!(len > 0)) continue;
     double area = len / 2;

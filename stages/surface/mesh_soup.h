@@ -1,6 +1,7 @@
 // The triangle soup every reader produces and the cleaning step consumes.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <map>
 #include <string>
@@ -32,5 +33,15 @@ struct MeshSoup {
   size_t num_vertices() const { return vertices.size() / 3; }
   size_t num_faces() const { return faces.size() / 3; }
 };
+
+// (b − a) × (c − a) of face f: along the face normal (by its winding), length = 2 × area.
+inline std::array<double, 3> FaceCross(const MeshSoup& mesh, size_t f) {
+  const double* a = &mesh.vertices[3 * mesh.faces[3 * f]];
+  const double* b = &mesh.vertices[3 * mesh.faces[3 * f + 1]];
+  const double* c = &mesh.vertices[3 * mesh.faces[3 * f + 2]];
+  double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
+  double v[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+  return {u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]};
+}
 
 }  // namespace viewtour

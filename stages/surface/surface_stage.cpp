@@ -174,13 +174,7 @@ SurfaceData RunSurface(const SurfaceOptions& opt, const std::string& mesh_path) 
   size_t downward = 0, ground_faces = 0, ground_skipped = 0;
   double area = 0;
   for (size_t f = 0; f < nf; ++f) {
-    const double* a = &mesh.vertices[3 * mesh.faces[3 * f]];
-    const double* b = &mesh.vertices[3 * mesh.faces[3 * f + 1]];
-    const double* c = &mesh.vertices[3 * mesh.faces[3 * f + 2]];
-    double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
-    double v[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
-    double n[3] = {u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2],
-                   u[0] * v[1] - u[1] * v[0]};
+    const std::array<double, 3> n = FaceCross(mesh, f);
     double len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
     area += len / 2;
     for (int k = 0; k < 3; ++k) face_normal[3 * f + k] = static_cast<float>(n[k] / len);

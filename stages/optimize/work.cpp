@@ -376,16 +376,7 @@ bool Work::InsertAnyhow(uint32_t k) {
   for (size_t i = 0; i < path.size(); ++i) InsertAt(path[i], at + i);
   for (size_t i = 1; i < path.size(); ++i) {
     uint32_t v = path[i];
-    uint64_t m = h_.seeing_dirs[v];
-    double best = -kInf;
-    uint32_t best_a = 0;
-    while (m) {
-      uint32_t a = static_cast<uint32_t>(__builtin_ctzll(m));
-      m &= m - 1;
-      double sc = BestAddScore(v * A + a);
-      if (sc > best) best = sc, best_a = a;
-    }
-    AddPose(v * A + best_a, true);
+    AddPose(v * A + BestDirection(v), true);
   }
   return true;
 }
@@ -402,6 +393,22 @@ double Work::BestAddScore(uint32_t pose) const {
   return 1e3 * DeficitHelp(pose) + in_.weights.w_c * CoverageGain(pose) / in_.C_max;
 }
 
+// The seeing direction of viewpoint k with the highest BestAddScore (first on ties; 0 when k
+// sees nothing).
+uint32_t Work::BestDirection(uint32_t k) const {
+  const uint32_t A = in_.num_directions;
+  uint64_t m = h_.seeing_dirs[k];
+  double best = -kInf;
+  uint32_t best_a = 0;
+  while (m) {
+    uint32_t a = static_cast<uint32_t>(__builtin_ctzll(m));
+    m &= m - 1;
+    double score = BestAddScore(k * A + a);
+    if (score > best) best = score, best_a = a;
+  }
+  return best_a;
+}
+
 void Work::Repair(Rng* rng, bool allow_insert) {
   const uint32_t A = in_.num_directions;
   // Mandatory viewpoints on the tour.
@@ -413,16 +420,7 @@ void Work::Repair(Rng* rng, bool allow_insert) {
   for (size_t i = 1; i < tour_.size(); ++i) {
     uint32_t k = tour_[i];
     if (mask_[k]) continue;
-    uint64_t m = h_.seeing_dirs[k];
-    double best = -kInf;
-    uint32_t best_a = 0;
-    while (m) {
-      uint32_t a = static_cast<uint32_t>(__builtin_ctzll(m));
-      m &= m - 1;
-      double s = BestAddScore(k * A + a);
-      if (s > best) best = s, best_a = a;
-    }
-    AddPhoto(k, best_a);  // direction 0 when nothing is seen (keeps the tour feasible)
+    AddPhoto(k, BestDirection(k));  // direction 0 when nothing is seen (keeps the tour feasible)
   }
   if (deficit_ == 0) return;
   std::vector<uint32_t> deficient;

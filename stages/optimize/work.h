@@ -121,6 +121,7 @@ class Work {
   void RebuildPositions();
   double Edge(uint32_t i, uint32_t j) const { return in_.EdgeEnergy(i, j); }
   double BestAddScore(uint32_t pose) const;
+  uint32_t BestDirection(uint32_t k) const;
   double RecomputeEnergy() const;
   // Selected poses other than q (and not at skip_viewpoint) sharing a sample with pose q,
   // ascending.

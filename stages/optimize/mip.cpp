@@ -52,14 +52,21 @@ OsiRowCut ToRowCut(const ExactModel& model, const SubtourCut& cut) {
   return row;
 }
 
-SubtourCutGenerator::SubtourCutGenerator(const ExactModel* model, std::shared_ptr<CutCounter> counter)
-    : model_(model), counter_(std::move(counter)) {}
+SubtourCutGenerator::SubtourCutGenerator(const ExactModel* model, std::shared_ptr<CutCounter> counter,
+                                         std::chrono::steady_clock::time_point deadline)
+    : model_(model), counter_(std::move(counter)), deadline_(deadline) {}
 
 CglCutGenerator* SubtourCutGenerator::clone() const { return new SubtourCutGenerator(*this); }
 
 void SubtourCutGenerator::generateCuts(const OsiSolverInterface& si, OsiCuts& cs, const CglTreeInfo info) {
   const double* cols = si.getColSolution();
   if (cols == nullptr || si.getNumCols() < model_->num_cols) return;
+  if (std::chrono::steady_clock::now() > deadline_) {
+    // Past the limit: separate integer points only (x and y integral).
+    const int end = model_->col_y + static_cast<int>(model_->num_vertices());
+    for (int c = model_->col_x; c < end; ++c)
+      if (std::fabs(cols[c] - std::round(cols[c])) > 1e-6) return;
+  }
   const size_t limit = info.inTree ? 50 : 200;
   std::vector<SubtourCut> cuts = SeparateSubtours(*model_, cols, 1e-6, limit);
   if (counter_) {
@@ -249,7 +256,9 @@ MipResult SolveMip(const Instance& instance, const MipOptions& options) {
     cbc.addCutGenerator(&zero_half, -1, "ZeroHalf");
   }
   auto counter = std::make_shared<mip::CutCounter>();
-  mip::SubtourCutGenerator subtours(&model, counter);
+  const auto deadline = t0 + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                  std::chrono::duration<double>(options.time_limit_s));
+  mip::SubtourCutGenerator subtours(&model, counter, deadline);
   if (options.branch_and_cut) {
     cbc.addCutGenerator(&subtours, 1, "Subtour", true, true, false, -100, 1, -1);
     cbc.cutGenerator(cbc.numberCutGenerators() - 1)->setMustCallAgain(true);

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <atomic>
+#include <chrono>
 #include <memory>
 #include <string>
 
@@ -24,7 +25,12 @@ OsiRowCut ToRowCut(const ExactModel& model, const SubtourCut& cut);
 
 class SubtourCutGenerator : public CglCutGenerator {
  public:
-  SubtourCutGenerator(const ExactModel* model, std::shared_ptr<CutCounter> counter);
+  // After `deadline` only integer points are separated (lazy rows, needed for correctness):
+  // CBC checks its time limit between root cut passes only, so fractional separation there
+  // would keep the root loop going past the limit.
+  SubtourCutGenerator(const ExactModel* model, std::shared_ptr<CutCounter> counter,
+                      std::chrono::steady_clock::time_point deadline =
+                          std::chrono::steady_clock::time_point::max());
   CglCutGenerator* clone() const override;
   void generateCuts(const OsiSolverInterface& si, OsiCuts& cs,
                     const CglTreeInfo info = CglTreeInfo()) override;
@@ -32,6 +38,7 @@ class SubtourCutGenerator : public CglCutGenerator {
  private:
   const ExactModel* model_;
   std::shared_ptr<CutCounter> counter_;
+  std::chrono::steady_clock::time_point deadline_;
 };
 
 // Writes the model (with its constant as a column fixed at 1) as free MPS; temp name + rename.

@@ -1,5 +1,7 @@
 // --solver bound: a valid lower bound on F for instances too large for branch-and-cut.
-// Phase 0: the arc-free relaxation (energy bounded below through the viewpoints' cheapest arcs).
+// Lagrangian phase (lagrangian.cpp): no LP at all, scales to city instances. Then, only for
+// models up to MipOptions::bound_lp_max_columns (Clp does not honour its wall-clock limit at city
+// scale, so a bigger LP could overrun the time limit by far): phase 0: the arc-free relaxation (energy bounded below through the viewpoints' cheapest arcs).
 // Phase 1: the LP relaxation of the reduced model, strengthened by rounds of separated subtour
 // cuts until none is violated (every round's LP optimum is a valid bound). Phase 2: CBC's root
 // node (its general cuts plus the subtour cuts) without branching. See docs/exact.md.
@@ -33,6 +35,24 @@ double Seconds(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
+// The bound, the gap to the warm start and the model summary.
+MipResult Finish(const mip::ExactModel& model, double best, std::chrono::steady_clock::time_point t0,
+                 MipResult* result) {
+  result->bound = std::isfinite(best) ? best : 0;
+  if (!std::isfinite(best)) result->status = "no_bound";
+  if (result->has_solution) {
+    // No clamping: a bound above a feasible F would be a bug, and the tests look for it.
+    result->gap =
+        std::max(0.0, (result->objective - result->bound) / std::max(std::fabs(result->objective), 1e-12));
+  }
+  result->model_stats["summary"] = std::to_string(model.num_vertices()) + " viewpoints, " +
+                                   std::to_string(model.num_arcs()) + " arcs, " +
+                                   std::to_string(model.num_poses()) + " poses, " +
+                                   std::to_string(model.num_classes()) + " coverage classes";
+  result->seconds = Seconds(t0);
+  return *result;
+}
+
 }  // namespace
 
 MipResult ComputeLowerBound(const Instance& instance, const MipOptions& options) {
@@ -58,9 +78,26 @@ MipResult ComputeLowerBound(const Instance& instance, const MipOptions& options)
     return result;
   }
   const double loop_limit_s = options.time_limit_s * std::clamp(options.bound_time_share, 0.0, 1.0);
+  const bool lp_fits = model.num_cols <= options.bound_lp_max_columns;
+  result.model_stats["lp_phases"] = lp_fits;
 
   double best = -std::numeric_limits<double>::infinity();
-  // Phase 0: the arc-free relaxation (no tour variables), cheap even at city scale.
+  // The Lagrangian phase: all the time when no LP follows, a share of it otherwise.
+  {
+    mip::LagrangianOptions lo;
+    const double share = lp_fits ? std::clamp(options.lagrangian_time_share, 0.0, 1.0) : 1.0;
+    lo.time_limit_s = std::max(0.0, options.time_limit_s * share - Seconds(t0));
+    if (result.has_solution) lo.target = result.objective;
+    mip::LagrangianResult lr = mip::LagrangianLowerBound(model, lo);
+    if (std::isfinite(lr.bound)) best = lr.bound;
+    result.model_stats["lagrangian_bound"] = std::isfinite(lr.bound) ? lr.bound : -1.0;
+    result.model_stats["lagrangian_iterations"] = lr.iterations;
+    result.model_stats["lagrangian_cuts"] = lr.cuts;
+    result.model_stats["lagrangian_seconds"] = lr.seconds;
+    result.model_stats["lagrangian_stop"] = lr.stop;
+  }
+  if (!lp_fits) return Finish(model, best, t0, &result);
+  // Phase 0: the arc-free relaxation (no tour variables).
   {
     mip::ExactModel relaxed = mip::ArcFreeRelaxation(instance, model);
     OsiClpSolverInterface lp0;
@@ -70,8 +107,9 @@ MipResult ComputeLowerBound(const Instance& instance, const MipOptions& options)
     lp0.getModelPtr()->setMaximumWallSeconds(std::max(1.0, options.time_limit_s - Seconds(t0)));
     lp0.initialSolve();
     if (lp0.isProvenOptimal()) {
-      best = lp0.getObjValue() + relaxed.objective_constant;
-      result.model_stats["arc_free_bound"] = best;
+      const double arc_free = lp0.getObjValue() + relaxed.objective_constant;
+      best = std::max(best, arc_free);
+      result.model_stats["arc_free_bound"] = arc_free;
     }
     result.model_stats["arc_free_seconds"] = Seconds(t0);
   }
@@ -148,18 +186,7 @@ MipResult ComputeLowerBound(const Instance& instance, const MipOptions& options)
     result.model_stats["root_bound"] = root;
     result.model_stats["root_subtour_cuts"] = counter->cuts.load();
   }
-  result.bound = std::isfinite(best) ? best : 0;
-  if (!std::isfinite(best)) result.status = "no_bound";
-  if (result.has_solution) {
-    // No clamping: a bound above a feasible F would be a bug, and the tests look for it.
-    result.gap = std::max(0.0, (result.objective - result.bound) / std::max(std::fabs(result.objective), 1e-12));
-  }
-  result.model_stats["summary"] = std::to_string(model.num_vertices()) + " viewpoints, " +
-                                  std::to_string(model.num_arcs()) + " arcs, " +
-                                  std::to_string(model.num_poses()) + " poses, " +
-                                  std::to_string(model.num_classes()) + " coverage classes";
-  result.seconds = Seconds(t0);
-  return result;
+  return Finish(model, best, t0, &result);
 }
 
 }  // namespace viewtour

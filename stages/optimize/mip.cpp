@@ -353,7 +353,8 @@ std::string MipStatusLine(const MipResult& result) {
             " arcs=" + figure("after", "arcs") + "/" + figure("before", "arcs");
   }
   if (st.contains("subtour_cuts")) line += " subtour_cuts=" + st["subtour_cuts"].dump();
-  for (const char* key : {"arc_free_bound", "lp_bound", "lp_rounds", "lp_converged"})
+  for (const char* key : {"lagrangian_bound", "lagrangian_iterations", "lagrangian_cuts", "arc_free_bound", "lp_bound",
+                          "lp_rounds", "lp_converged"})
     if (st.contains(key)) line += std::string(" ") + key + "=" + st[key].dump();
   if (st.contains("cpu_seconds")) {
     std::snprintf(buffer, sizeof buffer, " cpu_seconds=%.2f", st["cpu_seconds"].get<double>());

@@ -24,6 +24,8 @@ struct MipOptions {
   double relative_gap = 0;       // stop when (F - bound) / F <= this (0: prove the optimum)
   bool cbc_cuts = true;          // CBC's general cuts (Gomory, probing, ...) besides subtour cuts
   double bound_time_share = 0.5; // bound: share of time_limit_s for the LP cutting loop
+  double lagrangian_time_share = 0.25;  // bound: share for the Lagrangian phase when LPs follow
+  int bound_lp_max_columns = 100000;    // bound: no LP phases above this many model columns
 };
 
 struct MipResult {
@@ -41,8 +43,8 @@ struct MipResult {
 // Solves the exact model (--solver mip). Never returns a solution worse than the warm start.
 MipResult SolveMip(const Instance& instance, const MipOptions& options);
 
-// A valid lower bound on F (--solver bound): the LP relaxation strengthened with separated
-// subtour cuts. `solution` carries the warm start (if any) so a gap can be reported.
+// A valid lower bound on F (--solver bound): the best of a Lagrangian bound (any size) and, for
+// models up to bound_lp_max_columns, the LP relaxation strengthened with separated subtour cuts. `solution` carries the warm start (if any) so a gap can be reported.
 MipResult ComputeLowerBound(const Instance& instance, const MipOptions& options);
 
 // One grep-able line: "mip: status=optimal F=0.351234 bound=0.351200 gap=0.0097% nodes=12

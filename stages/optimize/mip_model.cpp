@@ -313,6 +313,7 @@ ExactModel BuildExactModel(const Instance& in, const ModelOptions& options) {
 
   // 5. Columns and costs.
   m.compact_flow = options.compact_flow;
+  m.two_cycle_rows = options.two_cycle_rows;
   m.col_x = 0;
   m.col_y = m.col_x + static_cast<int>(na);
   m.col_z = m.col_y + static_cast<int>(nv);
@@ -417,7 +418,7 @@ void LoadModel(const ExactModel& m, OsiSolverInterface& solver, bool integer) {
     rows.End(m.kappa, kInf);
   }
   // Subtour cuts of size two: x_ij + x_ji <= y_i and <= y_j.
-  if (true) {
+  if (m.two_cycle_rows) {
     for (uint32_t a = 0; a < na; ++a) {
       uint32_t i = m.arc_from[a], j = m.arc_to[a];
       if (i == 0 || j == 0 || i > j) continue;

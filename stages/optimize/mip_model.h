@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstdint>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -58,6 +59,7 @@ struct ExactModel {
   int num_cols = 0;
   int col_x = 0, col_y = 0, col_z = 0, col_s = 0, col_w = 0, col_f = -1;
   bool compact_flow = false;
+  bool two_cycle_rows = true;  // LoadModel adds the size-2 subtour rows
   // The arc-free relaxation (bounds only): no x, no degree rows; each selected viewpoint k pays
   // w_e/E_norm * (cheapest in-arc + cheapest out-arc)/2 through y_k (the start through w).
   bool arc_free = false;
@@ -106,6 +108,29 @@ std::vector<double> EncodeSolution(const Instance& instance, const ExactModel& m
 // through every selected vertex.
 bool DecodeSolution(const Instance& instance, const ExactModel& model, const double* columns,
                     Solution* solution);
+
+// The Lagrangian bound (lagrangian.cpp, docs/exact.md): multi-view, coverage and in-degree rows
+// relaxed, subgradient steps. Needs no LP solver; O(nonzeros) per step, so it scales to cities.
+struct LagrangianOptions {
+  double time_limit_s = 60;
+  double target = std::numeric_limits<double>::infinity();  // a feasible F (Polyak's step target)
+  long long max_iterations = 100000;
+  double initial_step = 2.0;   // theta of the step theta * (target - L) / |g|^2
+  double min_step = 1e-4;      // stop when theta falls below this
+  int patience = 100;          // halve theta after this many steps without a better L
+  double deflection = 1.5;     // deflected subgradient factor (0: plain subgradient)
+  bool subtour_cuts = true;    // relax-and-cut: subtour cuts of the relaxed solutions, relaxed too
+  size_t max_cuts = 100000;
+  uint64_t max_cut_arcs = 20000000;  // their arcs, summed
+};
+struct LagrangianResult {
+  double bound = -std::numeric_limits<double>::infinity();  // valid lower bound on F
+  long long iterations = 0;
+  long long cuts = 0;  // subtour cuts added (relax-and-cut)
+  double seconds = 0;
+  std::string stop;  // "time_limit", "step", "target", "optimal", "iterations"
+};
+LagrangianResult LagrangianLowerBound(const ExactModel& model, const LagrangianOptions& options);
 
 // Objective value of a column vector (constant included).
 double ModelObjective(const ExactModel& model, const double* columns);

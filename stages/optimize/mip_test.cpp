@@ -350,8 +350,69 @@ TEST(Bound, NeverAboveAFeasibleFAndAtMostTheOptimum) {
       ASSERT_TRUE(b.model_stats.contains("arc_free_bound"));
       EXPECT_LE(b.model_stats["arc_free_bound"].get<double>(), opt.objective + 1e-7);
       EXPECT_LE(b.model_stats["arc_free_bound"].get<double>(), b.bound + 1e-9);
+      ASSERT_TRUE(b.model_stats.contains("lagrangian_bound"));
+      EXPECT_LE(b.model_stats["lagrangian_bound"].get<double>(), opt.objective + 1e-7) << "seed " << seed;
+      EXPECT_LE(b.model_stats["lagrangian_bound"].get<double>(), b.bound + 1e-9);
     }
   }
+}
+
+// The Lagrangian bound alone (the only phase at city scale). Without its subtour cuts it
+// approaches the LP bound of the model it relaxes (degrees, photos, coverage and multi-view rows);
+// with them (relax-and-cut) it lies between that and the LP with every subtour cut, and never above
+// the optimum.
+TEST(Bound, LagrangianIsValidAndApproachesItsLp) {
+  int tried = 0;
+  for (uint64_t seed = 51; seed <= 58; ++seed) {
+    TinySpec spec;
+    spec.n = 12;
+    spec.dirs = 3;
+    spec.samples = 14;
+    spec.seed = seed;
+    spec.radius = seed % 2 ? 1e9 : 60;
+    if (seed % 3 == 0) spec.mandatory = {3};
+    Instance in = MakeInstance(spec);
+    MipResult opt = SolveMip(in, Options(true, true));
+    if (opt.status != "optimal") continue;
+    ++tried;
+    // The degree-model LP: the full LP without its size-2 subtour rows.
+    mip::ModelOptions no_two;
+    no_two.two_cycle_rows = false;
+    mip::ExactModel degree = mip::BuildExactModel(in, no_two);
+    OsiClpSolverInterface lp;
+    mip::LoadModel(degree, lp, false);
+    lp.messageHandler()->setLogLevel(0);
+    lp.initialSolve();
+    ASSERT_TRUE(lp.isProvenOptimal());
+    const double degree_lp = lp.getObjValue() + degree.objective_constant;
+    // The LP with every violated subtour cut (the bound's phase 1, converged).
+    MipOptions bo = Options(true, true);
+    bo.cbc_cuts = false;
+    MipResult full = ComputeLowerBound(in, bo);
+    ASSERT_TRUE(full.model_stats["lp_converged"].get<bool>());
+    const double cut_lp = full.model_stats["lp_bound"].get<double>();
+
+    mip::ExactModel model = mip::BuildExactModel(in, mip::ModelOptions());
+    mip::LagrangianOptions lo;
+    lo.time_limit_s = 20;
+    lo.target = opt.objective;
+    lo.min_step = 1e-6;
+    lo.subtour_cuts = false;
+    mip::LagrangianResult plain = mip::LagrangianLowerBound(model, lo);
+    EXPECT_LE(plain.bound, degree_lp + 1e-6) << "seed " << seed << ": a Lagrangian value above its LP";
+    EXPECT_GE(plain.bound, degree_lp - 0.01 * std::fabs(degree_lp))
+        << "seed " << seed << " (" << plain.stop << ", " << plain.iterations << " steps)";
+    EXPECT_EQ(plain.cuts, 0);
+    lo.subtour_cuts = true;
+    mip::LagrangianResult cut = mip::LagrangianLowerBound(model, lo);
+    EXPECT_LE(cut.bound, opt.objective + 1e-9) << "seed " << seed;
+    EXPECT_LE(cut.bound, cut_lp + 1e-6) << "seed " << seed;
+    EXPECT_GE(cut.bound, degree_lp - 0.01 * std::fabs(degree_lp)) << "seed " << seed;
+    // Without a target (no warm start) it still gives a valid bound.
+    lo.target = std::numeric_limits<double>::infinity();
+    EXPECT_LE(mip::LagrangianLowerBound(model, lo).bound, opt.objective + 1e-9) << "seed " << seed;
+  }
+  EXPECT_GE(tried, 6);
 }
 
 TEST(Mip, WarmStartNeverMakesTheResultWorse) {

@@ -76,6 +76,7 @@ MipOptions MipFromOptions(const Options& o) {
   m.reduce = o.GetBool("reduce");
   m.write_mps = o.GetString("write_mps");
   m.seed = static_cast<uint64_t>(o.GetInt("seed"));
+  m.bound_lp_max_columns = static_cast<int>(o.GetInt("bound_lp_max_columns"));
   return m;
 }
 
@@ -124,6 +125,8 @@ void AddOptimizeOptions(Options& o) {
   o.AddString("write_mps", "", {}, "mip: also write the model to this MPS file", false);
   o.AddBool("branch_and_cut", true, "mip: lazy subtour cuts (true) or the single-commodity flow");
   o.AddBool("reduce", true, "mip: optimum-preserving reductions");
+  o.AddInt("bound_lp_max_columns", 100000, 0, 2e9,
+           "bound: LP phases only for models up to this many columns (the Lagrangian bound always runs)");
   o.AddDouble("warm_start_time", 10, 0, 1e6,
               "mip/bound: seconds of GA (default preset) whose best solution warm-starts CBC (0: none)");
 }

@@ -72,10 +72,13 @@ class MaxFlow {
   double Run(uint32_t s, uint32_t t, double limit) {
     flow_.assign(cap_.size(), 0.0);
     double total = 0;
-    while (total < limit && Bfs(s, t)) {
+    // Stops within kEps of the limit: with less than kEps left no augmentation counts, and the
+    // phases would repeat forever (seen on a real instance: CBC's first node never ended).
+    while (total < limit - kEps && Bfs(s, t)) {
       for (uint32_t v = 0; v < n_; ++v) it_[v] = head_[v];
-      double pushed;
-      while (total < limit && (pushed = Dfs(s, t, limit - total)) > kEps) total += pushed;
+      double pushed, phase = 0;
+      while (total < limit - kEps && (pushed = Dfs(s, t, limit - total)) > kEps) total += pushed, phase += pushed;
+      if (phase <= 0) break;
     }
     return total;
   }

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 
 #include "common/error.h"
 #include "common/hash.h"
@@ -77,6 +78,7 @@ MipOptions MipFromOptions(const Options& o) {
   m.write_mps = o.GetString("write_mps");
   m.seed = static_cast<uint64_t>(o.GetInt("seed"));
   m.bound_lp_max_columns = static_cast<int>(o.GetInt("bound_lp_max_columns"));
+  m.verbose = std::getenv("VIEWTOUR_MIP_VERBOSE") != nullptr;  // CBC's own log, for debugging
   return m;
 }
 

@@ -324,6 +324,32 @@ TEST(Mip, SeparationFindsTheSubtourOfATwoCyclePoint) {
   EXPECT_TRUE(mip::SeparateSubtours(m, cols.data()).empty());
 }
 
+// Regression: the max-flow behind the separation looped forever when the flow stopped less than
+// its tolerance short of y_k while another augmenting path remained (CBC's first node on a real
+// instance never ended). Two disjoint paths 0->1 and 0->2->1 of 0.5 each, y_1 = 0.5 + 5e-10:
+// whichever path goes first fills 0.5, the other still has room.
+TEST(Mip, SeparationEndsWhenTheFlowStopsJustShortOfTheLimit) {
+  TinySpec spec;
+  spec.n = 4;
+  spec.seed = 7;
+  spec.see_probability = 1.0;
+  Instance in = MakeInstance(spec);
+  mip::ModelOptions mo;
+  mo.reduce = false;
+  mip::ExactModel m = mip::BuildExactModel(in, mo);
+  ASSERT_EQ(m.num_vertices(), 4u);
+  std::vector<double> cols(m.num_cols, 0.0);
+  auto set_arc = [&](uint32_t i, uint32_t j, double value) {
+    for (uint32_t a = 0; a < m.num_arcs(); ++a)
+      if (m.arc_from[a] == i && m.arc_to[a] == j) cols[m.col_x + a] = value;
+  };
+  set_arc(0, 1, 0.5), set_arc(0, 2, 0.5), set_arc(2, 1, 0.5), set_arc(1, 0, 1.0);
+  cols[m.col_y + 0] = 1, cols[m.col_y + 1] = 0.5 + 5e-10, cols[m.col_y + 2] = 0.5;
+  cols[m.col_w] = 1;
+  // Returns (it used to hang); 0.5 + 5e-10 of demand against a flow of 1 violates nothing.
+  EXPECT_TRUE(mip::SeparateSubtours(m, cols.data(), 1e-6).empty());
+}
+
 TEST(Bound, NeverAboveAFeasibleFAndAtMostTheOptimum) {
   for (uint64_t seed = 31; seed <= 33; ++seed) {
     TinySpec spec;

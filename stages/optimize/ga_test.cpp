@@ -397,35 +397,55 @@ TEST(Stage, BadInputsGetClearErrors) {
 
 // Real dataset through the real stages (when they are built in the same build folder): every
 // solver's solution is feasible per the evaluator.
+// Real datasets through the real stages; every solver's solution must be feasible. Linz ID_1039
+// with 4-m viewpoint spacing has a cluster of viewpoints that no tour stop links to directly:
+// the repair's path insertion must reach it from both sides (greedy returned an infeasible
+// solution there before).
 TEST(Stage, SolutionsOnARealDatasetAreFeasible) {
   const std::string bin = VIEWTOUR_BIN_DIR;
   for (const char* exe : {"viewtour-surface", "viewtour-viewpoints", "viewtour-visibility", "viewtour-graph"})
     if (!fs::exists(bin + "/" + exe)) GTEST_SKIP() << exe << " not built in " << bin;
-  const std::string mesh = std::string(VIEWTOUR_SHARED_DATASETS) + "/bag3d_multi_lod_10bldg/multi_lod.obj";
-  if (!fs::exists(mesh)) GTEST_SKIP() << mesh << " missing";
-  fs::path dir = TempDir() / "real";
-  fs::create_directories(dir);
-  Files f{(dir / "viewpoints.h5").string(), (dir / "visibility.h5").string(), (dir / "graph.h5").string()};
-  std::string surface = (dir / "surface.h5").string(), out;
-  ASSERT_EQ(RunCommand(bin + "/viewtour-surface --mesh " + mesh + " --output " + surface +
-                    " --sample_spacing 2 --log_level warn", &out), 0) << out;
-  ASSERT_EQ(RunCommand(bin + "/viewtour-viewpoints --surface " + surface + " --output " + f.vp +
-                    " --viewpoint_spacing 16 --max_viewpoints 60 --log_level warn", &out), 0) << out;
-  ASSERT_EQ(RunCommand(bin + "/viewtour-visibility --surface " + surface + " --viewpoints " + f.vp +
-                    " --output " + f.vis + " --log_level warn", &out), 0) << out;
-  ASSERT_EQ(RunCommand(bin + "/viewtour-graph --surface " + surface + " --viewpoints " + f.vp +
-                    " --output " + f.graph + " --log_level warn", &out), 0) << out;
-  const std::vector<std::string> runs = {"--solver greedy", "--solver ga --time_limit 3",
-                                         "--solver ga --preset paper --generations 15"};
-  for (size_t i = 0; i < runs.size(); ++i) {
-    std::string sol = (dir / ("s" + std::to_string(i) + ".h5")).string();
-    int rc = RunCommand(Args(f) + " " + runs[i] + " --log_level warn --output " + sol, &out);
-    if (rc == 3 && out.find("instance is infeasible") != std::string::npos) GTEST_SKIP() << out;
-    ASSERT_EQ(rc, 0) << runs[i] << ": " << out;
-    ASSERT_EQ(RunCommand(Args(f) + " --evaluate " + sol, &out), 0) << runs[i] << ": " << out;
-    EXPECT_NE(out.find("feasible: yes"), std::string::npos) << out;
+  struct Case {
+    const char* mesh;
+    const char* surface_options;
+    const char* viewpoint_options;
+  };
+  const Case cases[] = {
+      {"bag3d_multi_lod_10bldg/multi_lod.obj", "--sample_spacing 2", "--viewpoint_spacing 16 --max_viewpoints 60"},
+      {"linz_lod2_single_buildings/linz_ID_1039.obj", "--sample_spacing 2 --up_axis y",
+       "--viewpoint_spacing 4 --max_viewpoints 150"},
+  };
+  int solved = 0;
+  for (const Case& c : cases) {
+    const std::string mesh = std::string(VIEWTOUR_SHARED_DATASETS) + "/" + c.mesh;
+    if (!fs::exists(mesh)) continue;
+    fs::path dir = TempDir() / "real";
+    fs::remove_all(dir);
+    fs::create_directories(dir);
+    Files f{(dir / "viewpoints.h5").string(), (dir / "visibility.h5").string(), (dir / "graph.h5").string()};
+    std::string surface = (dir / "surface.h5").string(), out;
+    ASSERT_EQ(RunCommand(bin + "/viewtour-surface --mesh " + mesh + " --output " + surface + " " +
+                      c.surface_options + " --log_level warn", &out), 0) << out;
+    ASSERT_EQ(RunCommand(bin + "/viewtour-viewpoints --surface " + surface + " --output " + f.vp + " " +
+                      c.viewpoint_options + " --log_level warn", &out), 0) << out;
+    ASSERT_EQ(RunCommand(bin + "/viewtour-visibility --surface " + surface + " --viewpoints " + f.vp +
+                      " --output " + f.vis + " --log_level warn", &out), 0) << out;
+    ASSERT_EQ(RunCommand(bin + "/viewtour-graph --surface " + surface + " --viewpoints " + f.vp +
+                      " --output " + f.graph + " --log_level warn", &out), 0) << out;
+    const std::vector<std::string> runs = {"--solver greedy", "--solver ga --time_limit 3",
+                                           "--solver ga --preset paper --generations 15"};
+    for (size_t i = 0; i < runs.size(); ++i) {
+      std::string sol = (dir / ("s" + std::to_string(i) + ".h5")).string();
+      int rc = RunCommand(Args(f) + " " + runs[i] + " --log_level warn --output " + sol, &out);
+      if (rc == 3 && out.find("instance is infeasible") != std::string::npos) break;  // reported, fine
+      ASSERT_EQ(rc, 0) << c.mesh << " " << runs[i] << ": " << out;
+      ASSERT_EQ(RunCommand(Args(f) + " --evaluate " + sol, &out), 0) << c.mesh << " " << runs[i] << ": " << out;
+      EXPECT_NE(out.find("feasible: yes"), std::string::npos) << c.mesh << " " << runs[i] << ": " << out;
+      ++solved;
+    }
+    fs::remove_all(dir);
   }
-  fs::remove_all(dir);
+  EXPECT_GE(solved, 3) << "no real instance was solved";
 }
 
 }  // namespace

@@ -305,46 +305,34 @@ double Work::CheapestInsertion(uint32_t k, size_t* position) const {
   return best;
 }
 
-double Work::PathInsertion(uint32_t k, std::vector<uint32_t>* path, size_t* position) const {
-  const size_t s = tour_.size();
-  if (pos_[k] >= 0 || !in_.usable[k]) return kInf;
-  // Dijkstra from k through unvisited usable viewpoints; tour stops are terminals.
-  std::vector<std::pair<uint32_t, double>> touched;  // node, dist (sparse)
-  std::vector<uint32_t> prev_of;
+Work::Reached Work::Reach(uint32_t k, bool backward) const {
+  const auto& ptr = backward ? in_.in_ptr : in_.out_ptr;
+  const auto& nbr = backward ? in_.in_src : in_.out_dst;
+  const auto& energy = backward ? in_.in_energy : in_.out_energy;
   struct Item {
     double d;
     uint32_t v;
     bool operator<(const Item& o) const { return d > o.d || (d == o.d && v > o.v); }
   };
   std::priority_queue<Item> queue;
-  std::unordered_map<uint32_t, std::pair<double, uint32_t>> best;  // node -> (dist, prev)
+  Reached best;
   best[k] = {0, UINT32_MAX};
   queue.push({0, k});
-  double best_total = kInf;
-  uint32_t best_target = UINT32_MAX;
-  int settled = 0, hits = 0;
-  while (!queue.empty() && settled < 800 && hits < 20) {
+  int settled = 0, stops = 0;
+  while (!queue.empty() && settled < 800 && stops < 40) {
     Item it = queue.top();
     queue.pop();
     auto found = best.find(it.v);
     if (found == best.end() || it.d > found->second.first) continue;
     ++settled;
     if (it.v != k && pos_[it.v] >= 0) {
-      size_t p = static_cast<size_t>(pos_[it.v]);
-      uint32_t pred = tour_[(p + s - 1) % s];
-      double in_e = Edge(pred, k);
-      if (std::isfinite(in_e)) {
-        ++hits;
-        double total = in_e + it.d - (s == 1 ? 0 : Edge(pred, it.v));
-        if (total < best_total) best_total = total, best_target = it.v;
-      }
-      continue;  // never route through the tour
+      ++stops;
+      continue;  // tour stops end paths: never route through the tour
     }
-    if (it.d > best_total) break;
-    for (uint64_t e = in_.out_ptr[it.v]; e < in_.out_ptr[it.v + 1]; ++e) {
-      uint32_t w = in_.out_dst[e];
+    for (uint64_t e = ptr[it.v]; e < ptr[it.v + 1]; ++e) {
+      uint32_t w = nbr[e];
       if (w == k || !in_.usable[w]) continue;
-      double nd = it.d + in_.out_energy[e];
+      double nd = it.d + energy[e];
       auto b = best.find(w);
       if (b == best.end() || nd < b->second.first) {
         best[w] = {nd, it.v};
@@ -352,16 +340,42 @@ double Work::PathInsertion(uint32_t k, std::vector<uint32_t>* path, size_t* posi
       }
     }
   }
-  if (best_target == UINT32_MAX) return kInf;
-  std::vector<uint32_t> chain;
-  for (uint32_t v = best.at(best_target).second; v != UINT32_MAX; v = best.at(v).second) chain.push_back(v);
-  std::reverse(chain.begin(), chain.end());  // k, x1, ..., xr
-  if (path) *path = chain;
-  if (position) {
-    size_t p = static_cast<size_t>(pos_[best_target]);
-    *position = p == 0 ? s : p;
+  return best;
+}
+
+double Work::PathInsertion(uint32_t k, std::vector<uint32_t>* path, size_t* position) const {
+  const size_t s = tour_.size();
+  if (pos_[k] >= 0 || !in_.usable[k]) return kInf;
+  // Replace a tour step u -> w by u ~> k ~> w: the cheapest paths from u to k and from k to w
+  // through unvisited usable viewpoints (one Dijkstra each way; a direct edge is a path too).
+  const Reached to_k = Reach(k, true), from_k = Reach(k, false);
+  auto distance = [](const Reached& r, uint32_t v) {
+    auto it = r.find(v);
+    return it == r.end() ? kInf : it->second.first;
+  };
+  std::vector<std::pair<double, size_t>> steps;  // (energy delta, step index i: tour[i] -> tour[i+1])
+  for (size_t i = 0; i < s; ++i) {
+    const uint32_t u = tour_[i], w = tour_[(i + 1) % s];
+    const double d = distance(to_k, u) + distance(from_k, w) - (s == 1 ? 0.0 : Edge(u, w));
+    if (std::isfinite(d)) steps.push_back({d, i});
   }
-  return best_total;
+  std::sort(steps.begin(), steps.end());
+  for (const auto& [delta, i] : steps) {
+    const uint32_t u = tour_[i], w = tour_[(i + 1) % s];
+    std::vector<uint32_t> chain;  // u ~> k (without u), in flight order
+    for (uint32_t v = to_k.at(u).second; v != UINT32_MAX; v = to_k.at(v).second) chain.push_back(v);
+    std::vector<uint32_t> after;  // k ~> w (without k and w), in flight order
+    for (uint32_t v = from_k.at(w).second; v != k; v = from_k.at(v).second) after.push_back(v);
+    std::reverse(after.begin(), after.end());
+    bool disjoint = true;  // both halves may pass the same viewpoint; a tour visits it once
+    for (uint32_t v : after) disjoint = disjoint && std::find(chain.begin(), chain.end(), v) == chain.end();
+    if (!disjoint) continue;
+    chain.insert(chain.end(), after.begin(), after.end());
+    if (path) *path = std::move(chain);
+    if (position) *position = i + 1;
+    return delta;
+  }
+  return kInf;
 }
 
 bool Work::InsertAnyhow(uint32_t k) {
@@ -374,10 +388,8 @@ bool Work::InsertAnyhow(uint32_t k) {
   if (!std::isfinite(PathInsertion(k, &path, &at))) return false;
   const uint32_t A = in_.num_directions;
   for (size_t i = 0; i < path.size(); ++i) InsertAt(path[i], at + i);
-  for (size_t i = 1; i < path.size(); ++i) {
-    uint32_t v = path[i];
-    AddPose(v * A + BestDirection(v), true);
-  }
+  for (uint32_t v : path)  // the stops along the path need a photo too
+    if (v != k) AddPose(v * A + BestDirection(v), true);
   return true;
 }
 
@@ -462,13 +474,13 @@ void Work::Repair(Rng* rng, bool allow_insert) {
         double best_p = kInf;
         uint32_t via_pose = UINT32_MAX, last_k = UINT32_MAX;
         int tried = 0;
-        for (uint64_t e = in_.sample_ptr[l]; e < in_.sample_ptr[l + 1] && tried < 4; ++e) {
+        for (uint64_t e = in_.sample_ptr[l]; e < in_.sample_ptr[l + 1] && (tried < 4 || via_pose == UINT32_MAX); ++e) {
           uint32_t p = in_.sample_pose[e], k = p / A;
           if (pos_[k] >= 0 || !in_.usable[k] || k == last_k) continue;
           last_k = k;
           ++tried;
           double d = PathInsertion(k, nullptr, nullptr);
-          if (d < best_p) best_p = d, via_pose = p;
+          if (d < best_p) best_p = d, via_pose = p;  // the first 4 viewpoints, more while none works
         }
         if (via_pose == UINT32_MAX || !InsertAnyhow(via_pose / A)) break;
         AddPose(via_pose, true);

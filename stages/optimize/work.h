@@ -6,6 +6,7 @@
 
 #include <cstdint>
 #include <random>
+#include <unordered_map>
 #include <vector>
 
 #include "common/instance.h"
@@ -73,10 +74,15 @@ class Work {
   bool RemovalKeepsFeasible(uint32_t pose) const;  // no constrained sample drops below kappa
   // Cheapest insertion of k: energy delta and position (SIZE_MAX when no position has both edges).
   double CheapestInsertion(uint32_t k, size_t* position) const;
-  // When no cheap insertion exists: insert k after a tour stop with an edge to it and return to
-  // the tour through unvisited viewpoints (a cheapest path, Dijkstra). Returns the energy delta;
-  // *path = k then the intermediate stops, inserted at *position. Inf when there is none.
+  // When no cheap insertion exists: replace a tour step u -> w by u ~> k ~> w through unvisited
+  // viewpoints (cheapest paths, Dijkstra both ways; a direct edge counts as a path). Returns the
+  // energy delta; *path = the new stops in flight order (k among them), inserted at *position.
+  // Inf when there is none.
   double PathInsertion(uint32_t k, std::vector<uint32_t>* path, size_t* position) const;
+  // Dijkstra from k over unvisited usable viewpoints (backward: along in-edges, so distances are
+  // to k); tour stops are reached but not passed. Node -> (distance, next node towards k).
+  using Reached = std::unordered_map<uint32_t, std::pair<double, uint32_t>>;
+  Reached Reach(uint32_t k, bool backward) const;
   // Inserts k (cheapest position, else through a path whose new stops get their best photo).
   // Returns false when k cannot join the tour.
   bool InsertAnyhow(uint32_t k);

@@ -399,8 +399,9 @@ TEST(Stage, BadInputsGetClearErrors) {
 // solver's solution is feasible per the evaluator.
 // Real datasets through the real stages; every solver's solution must be feasible. Linz ID_1039
 // with 4-m viewpoint spacing has a cluster of viewpoints that no tour stop links to directly:
-// the repair's path insertion must reach it from both sides (greedy returned an infeasible
-// solution there before).
+// the repair's path insertion must reach it from both sides; on bag3d at 120 viewpoints the two
+// cheapest paths share a viewpoint and the way back must go around it (greedy returned an
+// infeasible solution on both before).
 TEST(Stage, SolutionsOnARealDatasetAreFeasible) {
   const std::string bin = VIEWTOUR_BIN_DIR;
   for (const char* exe : {"viewtour-surface", "viewtour-viewpoints", "viewtour-visibility", "viewtour-graph"})
@@ -414,6 +415,8 @@ TEST(Stage, SolutionsOnARealDatasetAreFeasible) {
       {"bag3d_multi_lod_10bldg/multi_lod.obj", "--sample_spacing 2", "--viewpoint_spacing 16 --max_viewpoints 60"},
       {"linz_lod2_single_buildings/linz_ID_1039.obj", "--sample_spacing 2 --up_axis y",
        "--viewpoint_spacing 4 --max_viewpoints 150"},
+      // bench-table4's bag3d: both shortest paths to the far cluster pass the same viewpoint.
+      {"bag3d_multi_lod_10bldg/multi_lod.obj", "--sample_spacing 1", "--viewpoint_spacing 16 --max_viewpoints 120"},
   };
   int solved = 0;
   for (const Case& c : cases) {

@@ -305,7 +305,7 @@ double Work::CheapestInsertion(uint32_t k, size_t* position) const {
   return best;
 }
 
-Work::Reached Work::Reach(uint32_t k, bool backward) const {
+Work::Reached Work::Reach(uint32_t k, bool backward, const std::vector<uint32_t>* avoid) const {
   const auto& ptr = backward ? in_.in_ptr : in_.out_ptr;
   const auto& nbr = backward ? in_.in_src : in_.out_dst;
   const auto& energy = backward ? in_.in_energy : in_.out_energy;
@@ -332,6 +332,7 @@ Work::Reached Work::Reach(uint32_t k, bool backward) const {
     for (uint64_t e = ptr[it.v]; e < ptr[it.v + 1]; ++e) {
       uint32_t w = nbr[e];
       if (w == k || !in_.usable[w]) continue;
+      if (avoid && std::find(avoid->begin(), avoid->end(), w) != avoid->end()) continue;
       double nd = it.d + energy[e];
       auto b = best.find(w);
       if (b == best.end() || nd < b->second.first) {
@@ -360,22 +361,49 @@ double Work::PathInsertion(uint32_t k, std::vector<uint32_t>* path, size_t* posi
     if (std::isfinite(d)) steps.push_back({d, i});
   }
   std::sort(steps.begin(), steps.end());
+  auto chain_to_k = [&](const Reached& r, uint32_t u) {  // u ~> k without u, in flight order
+    std::vector<uint32_t> chain;
+    for (uint32_t v = r.at(u).second; v != UINT32_MAX; v = r.at(v).second) chain.push_back(v);
+    return chain;
+  };
+  auto chain_from_k = [&](const Reached& r, uint32_t w) {  // k ~> w without k and w
+    std::vector<uint32_t> chain;
+    for (uint32_t v = r.at(w).second; v != k; v = r.at(v).second) chain.push_back(v);
+    std::reverse(chain.begin(), chain.end());
+    return chain;
+  };
+  auto shares = [](const std::vector<uint32_t>& a, const std::vector<uint32_t>& b) {
+    for (uint32_t v : b)
+      if (std::find(a.begin(), a.end(), v) != a.end()) return true;
+    return false;
+  };
+  // The steps in order of their (optimistic) delta. Both cheapest paths may pass the same
+  // viewpoint, and a tour visits it once: then the way back is searched again around the way
+  // there (a few steps only; not an exact disjoint-paths search).
+  double best = kInf;
+  int retries = 0;
   for (const auto& [delta, i] : steps) {
+    if (delta >= best) break;
     const uint32_t u = tour_[i], w = tour_[(i + 1) % s];
-    std::vector<uint32_t> chain;  // u ~> k (without u), in flight order
-    for (uint32_t v = to_k.at(u).second; v != UINT32_MAX; v = to_k.at(v).second) chain.push_back(v);
-    std::vector<uint32_t> after;  // k ~> w (without k and w), in flight order
-    for (uint32_t v = from_k.at(w).second; v != k; v = from_k.at(v).second) after.push_back(v);
-    std::reverse(after.begin(), after.end());
-    bool disjoint = true;  // both halves may pass the same viewpoint; a tour visits it once
-    for (uint32_t v : after) disjoint = disjoint && std::find(chain.begin(), chain.end(), v) == chain.end();
-    if (!disjoint) continue;
+    std::vector<uint32_t> chain = chain_to_k(to_k, u), after = chain_from_k(from_k, w);
+    double d = delta;
+    if (shares(chain, after)) {
+      if (++retries > 4) continue;
+      std::vector<uint32_t> avoid = chain;
+      avoid.pop_back();  // k itself
+      const Reached around = Reach(k, false, &avoid);
+      auto it = around.find(w);
+      if (it == around.end()) continue;
+      d = to_k.at(u).first + it->second.first - (s == 1 ? 0.0 : Edge(u, w));
+      if (d >= best) continue;
+      after = chain_from_k(around, w);
+    }
+    best = d;
     chain.insert(chain.end(), after.begin(), after.end());
     if (path) *path = std::move(chain);
     if (position) *position = i + 1;
-    return delta;
   }
-  return kInf;
+  return best;
 }
 
 bool Work::InsertAnyhow(uint32_t k) {

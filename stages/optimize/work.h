@@ -80,9 +80,10 @@ class Work {
   // Inf when there is none.
   double PathInsertion(uint32_t k, std::vector<uint32_t>* path, size_t* position) const;
   // Dijkstra from k over unvisited usable viewpoints (backward: along in-edges, so distances are
-  // to k); tour stops are reached but not passed. Node -> (distance, next node towards k).
+  // to k); tour stops are reached but not passed, nor are the viewpoints in `avoid`.
+  // Node -> (distance, next node towards k).
   using Reached = std::unordered_map<uint32_t, std::pair<double, uint32_t>>;
-  Reached Reach(uint32_t k, bool backward) const;
+  Reached Reach(uint32_t k, bool backward, const std::vector<uint32_t>* avoid = nullptr) const;
   // Inserts k (cheapest position, else through a path whose new stops get their best photo).
   // Returns false when k cannot join the tour.
   bool InsertAnyhow(uint32_t k);

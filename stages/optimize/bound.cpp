@@ -35,6 +35,16 @@ double Seconds(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
+// Loads `model` as an LP into `lp`, quiet, with Clp's wall-clock limit (not honoured on very
+// large LPs: see bound_lp_max_columns), and solves it.
+void SolveLp(const mip::ExactModel& model, double limit_s, OsiClpSolverInterface* lp) {
+  mip::LoadModel(model, *lp, false);
+  lp->messageHandler()->setLogLevel(0);
+  lp->setHintParam(OsiDoReducePrint, true, OsiHintTry);
+  lp->getModelPtr()->setMaximumWallSeconds(std::max(1.0, limit_s));
+  lp->initialSolve();
+}
+
 // The bound, the gap to the warm start and the model summary.
 MipResult Finish(const mip::ExactModel& model, double best, std::chrono::steady_clock::time_point t0,
                  MipResult* result) {
@@ -101,11 +111,7 @@ MipResult ComputeLowerBound(const Instance& instance, const MipOptions& options)
   {
     mip::ExactModel relaxed = mip::ArcFreeRelaxation(instance, model);
     OsiClpSolverInterface lp0;
-    mip::LoadModel(relaxed, lp0, false);
-    lp0.messageHandler()->setLogLevel(0);
-    lp0.setHintParam(OsiDoReducePrint, true, OsiHintTry);
-    lp0.getModelPtr()->setMaximumWallSeconds(std::max(1.0, options.time_limit_s - Seconds(t0)));
-    lp0.initialSolve();
+    SolveLp(relaxed, options.time_limit_s - Seconds(t0), &lp0);
     if (lp0.isProvenOptimal()) {
       const double arc_free = lp0.getObjValue() + relaxed.objective_constant;
       best = std::max(best, arc_free);
@@ -115,11 +121,7 @@ MipResult ComputeLowerBound(const Instance& instance, const MipOptions& options)
   }
   // Phase 1: the full LP with rounds of subtour cuts.
   OsiClpSolverInterface lp;
-  mip::LoadModel(model, lp, false);
-  lp.messageHandler()->setLogLevel(0);
-  lp.setHintParam(OsiDoReducePrint, true, OsiHintTry);
-  lp.getModelPtr()->setMaximumWallSeconds(std::max(1.0, options.time_limit_s - Seconds(t0)));
-  lp.initialSolve();
+  SolveLp(model, options.time_limit_s - Seconds(t0), &lp);
   long long rounds = 0, cuts_added = 0;
   bool converged = false;
   if (lp.isProvenOptimal()) {

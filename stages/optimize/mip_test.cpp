@@ -276,22 +276,36 @@ TEST(Mip, ReductionsShrinkTheModel) {
   EXPECT_NEAR(r.objective, brute, 1e-9);
 }
 
-// Vertices 0..5 of a complete digraph; the point is two cycles 0->1->2->0 and 3->4->5->3.
-TEST(Mip, SeparationFindsTheSubtourOfATwoCyclePoint) {
-  TinySpec spec;
-  spec.n = 6;
-  spec.seed = 7;
-  spec.see_probability = 1.0;
-  Instance in = MakeInstance(spec);
-  mip::ModelOptions mo;
-  mo.reduce = false;
-  mip::ExactModel m = mip::BuildExactModel(in, mo);
-  ASSERT_EQ(m.num_vertices(), 6u);
-  std::vector<double> cols(m.num_cols, 0.0);
-  auto set_arc = [&](uint32_t i, uint32_t j, double value) {
+// A complete digraph on n vertices (no reductions) and a column vector to set points in.
+struct SeparationPoint {
+  explicit SeparationPoint(uint32_t n) {
+    TinySpec spec;
+    spec.n = n;
+    spec.seed = 7;
+    spec.see_probability = 1.0;
+    in = MakeInstance(spec);
+    mip::ModelOptions mo;
+    mo.reduce = false;
+    m = mip::BuildExactModel(in, mo);
+    cols.assign(m.num_cols, 0.0);
+  }
+  void SetArc(uint32_t i, uint32_t j, double value) {
     for (uint32_t a = 0; a < m.num_arcs(); ++a)
       if (m.arc_from[a] == i && m.arc_to[a] == j) cols[m.col_x + a] = value;
-  };
+  }
+  Instance in;
+  mip::ExactModel m;
+  std::vector<double> cols;
+};
+
+// Vertices 0..5 of a complete digraph; the point is two cycles 0->1->2->0 and 3->4->5->3.
+TEST(Mip, SeparationFindsTheSubtourOfATwoCyclePoint) {
+  SeparationPoint point(6);
+  const Instance& in = point.in;
+  const mip::ExactModel& m = point.m;
+  std::vector<double>& cols = point.cols;
+  ASSERT_EQ(m.num_vertices(), 6u);
+  auto set_arc = [&](uint32_t i, uint32_t j, double value) { point.SetArc(i, j, value); };
   set_arc(0, 1, 1), set_arc(1, 2, 1), set_arc(2, 0, 1);
   set_arc(3, 4, 1), set_arc(4, 5, 1), set_arc(5, 3, 1);
   for (uint32_t v = 0; v < 6; ++v) cols[m.col_y + v] = 1;
@@ -329,25 +343,14 @@ TEST(Mip, SeparationFindsTheSubtourOfATwoCyclePoint) {
 // instance never ended). Two disjoint paths 0->1 and 0->2->1 of 0.5 each, y_1 = 0.5 + 5e-10:
 // whichever path goes first fills 0.5, the other still has room.
 TEST(Mip, SeparationEndsWhenTheFlowStopsJustShortOfTheLimit) {
-  TinySpec spec;
-  spec.n = 4;
-  spec.seed = 7;
-  spec.see_probability = 1.0;
-  Instance in = MakeInstance(spec);
-  mip::ModelOptions mo;
-  mo.reduce = false;
-  mip::ExactModel m = mip::BuildExactModel(in, mo);
+  SeparationPoint point(4);
+  const mip::ExactModel& m = point.m;
   ASSERT_EQ(m.num_vertices(), 4u);
-  std::vector<double> cols(m.num_cols, 0.0);
-  auto set_arc = [&](uint32_t i, uint32_t j, double value) {
-    for (uint32_t a = 0; a < m.num_arcs(); ++a)
-      if (m.arc_from[a] == i && m.arc_to[a] == j) cols[m.col_x + a] = value;
-  };
-  set_arc(0, 1, 0.5), set_arc(0, 2, 0.5), set_arc(2, 1, 0.5), set_arc(1, 0, 1.0);
-  cols[m.col_y + 0] = 1, cols[m.col_y + 1] = 0.5 + 5e-10, cols[m.col_y + 2] = 0.5;
-  cols[m.col_w] = 1;
+  point.SetArc(0, 1, 0.5), point.SetArc(0, 2, 0.5), point.SetArc(2, 1, 0.5), point.SetArc(1, 0, 1.0);
+  point.cols[m.col_y + 0] = 1, point.cols[m.col_y + 1] = 0.5 + 5e-10, point.cols[m.col_y + 2] = 0.5;
+  point.cols[m.col_w] = 1;
   // Returns (it used to hang); 0.5 + 5e-10 of demand against a flow of 1 violates nothing.
-  EXPECT_TRUE(mip::SeparateSubtours(m, cols.data(), 1e-6).empty());
+  EXPECT_TRUE(mip::SeparateSubtours(m, point.cols.data(), 1e-6).empty());
 }
 
 TEST(Bound, NeverAboveAFeasibleFAndAtMostTheOptimum) {

@@ -292,14 +292,7 @@ struct Ga {
     std::vector<Individual> pop(N);
     if (opt.seed_greedy) {
       Work& w = works.local();
-      Solution g = RunGreedy(in).solution;
-      Individual gi;
-      gi.tour = g.tour;
-      gi.mask.assign(g.tour.size(), 0);
-      for (auto [k, a] : g.photos)
-        for (size_t i = 0; i < g.tour.size(); ++i)
-          if (g.tour[i] == k) gi.mask[i] |= 1ull << a;
-      w.Load(gi);
+      w.Load(FromSolution(RunGreedy(in).solution));
       Rng rng = MakeRng(opt.seed, 0, UINT64_MAX);
       if (additions()) Improve(w, rng);
       greedy_seed = w.Export();

@@ -256,13 +256,7 @@ TEST(Ga, TourKicksNeverRaiseTheEnergy) {
   Solution g = RunGreedy(in).solution;
   Helpers helpers(in, 10);
   Work w(helpers);
-  Individual ind;
-  ind.tour = g.tour;
-  ind.mask.assign(g.tour.size(), 0);
-  for (auto [k, a] : g.photos)
-    for (size_t i = 0; i < g.tour.size(); ++i)
-      if (g.tour[i] == k) ind.mask[i] |= 1ull << a;
-  w.Load(ind);
+  w.Load(FromSolution(g));
   ASSERT_GE(w.tour().size(), 8u);
   double before = w.energy();
   std::vector<uint32_t> set_before(w.tour().begin(), w.tour().end());

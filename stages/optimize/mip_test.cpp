@@ -171,6 +171,16 @@ MipOptions Options(bool branch_and_cut, bool reduce) {
   return o;
 }
 
+// A random instance of n viewpoints with 3 directions and `samples` samples.
+TinySpec SmallSpec(uint32_t n, uint32_t samples, uint64_t seed) {
+  TinySpec spec;
+  spec.n = n;
+  spec.dirs = 3;
+  spec.samples = samples;
+  spec.seed = seed;
+  return spec;
+}
+
 TEST(Mip, BranchAndCutEqualsCompactAndBruteForceOnTinyInstances) {
   for (uint64_t seed = 1; seed <= 5; ++seed) {
     TinySpec spec;
@@ -202,11 +212,7 @@ TEST(Mip, BranchAndCutEqualsCompactAndBruteForceOnTinyInstances) {
 
 TEST(Mip, BranchAndCutEqualsCompactOnLargerInstances) {
   for (uint64_t seed = 11; seed <= 12; ++seed) {
-    TinySpec spec;
-    spec.n = 10;
-    spec.dirs = 3;
-    spec.samples = 14;
-    spec.seed = seed;
+    TinySpec spec = SmallSpec(10, 14, seed);
     spec.radius = 55;
     spec.see_probability = 0.2;
     Instance in = MakeInstance(spec);
@@ -355,11 +361,7 @@ TEST(Mip, SeparationEndsWhenTheFlowStopsJustShortOfTheLimit) {
 
 TEST(Bound, NeverAboveAFeasibleFAndAtMostTheOptimum) {
   for (uint64_t seed = 31; seed <= 33; ++seed) {
-    TinySpec spec;
-    spec.n = 10;
-    spec.dirs = 3;
-    spec.samples = 12;
-    spec.seed = seed;
+    TinySpec spec = SmallSpec(10, 12, seed);
     spec.radius = seed % 2 ? 1e9 : 60;
     Instance in = MakeInstance(spec);
     MipResult opt = SolveMip(in, Options(true, true));
@@ -393,11 +395,7 @@ TEST(Bound, NeverAboveAFeasibleFAndAtMostTheOptimum) {
 TEST(Bound, LagrangianIsValidAndApproachesItsLp) {
   int tried = 0;
   for (uint64_t seed = 51; seed <= 58; ++seed) {
-    TinySpec spec;
-    spec.n = 12;
-    spec.dirs = 3;
-    spec.samples = 14;
-    spec.seed = seed;
+    TinySpec spec = SmallSpec(12, 14, seed);
     spec.radius = seed % 2 ? 1e9 : 60;
     if (seed % 3 == 0) spec.mandatory = {3};
     Instance in = MakeInstance(spec);
@@ -446,11 +444,7 @@ TEST(Bound, LagrangianIsValidAndApproachesItsLp) {
 
 TEST(Mip, WarmStartNeverMakesTheResultWorse) {
   for (uint64_t seed = 41; seed <= 42; ++seed) {
-    TinySpec spec;
-    spec.n = 10;
-    spec.dirs = 3;
-    spec.samples = 12;
-    spec.seed = seed;
+    TinySpec spec = SmallSpec(10, 12, seed);
     Instance in = MakeInstance(spec);
     Solution all = AllSolution(in);
     double start_f = Evaluate(in, all).fitness;

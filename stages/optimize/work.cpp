@@ -53,6 +53,16 @@ Helpers::Helpers(const Instance& instance, int neighbours) : in(&instance) {
   }
 }
 
+Individual FromSolution(const Solution& solution) {
+  Individual ind;
+  ind.tour = solution.tour;
+  ind.mask.assign(solution.tour.size(), 0);
+  for (auto [k, a] : solution.photos)
+    for (size_t i = 0; i < solution.tour.size(); ++i)
+      if (solution.tour[i] == k) ind.mask[i] |= 1ull << a;
+  return ind;
+}
+
 Work::Work(const Helpers& helpers) : h_(helpers), in_(*helpers.in) {
   pos_.assign(in_.num_viewpoints, -1);
   mask_.assign(in_.num_viewpoints, 0);

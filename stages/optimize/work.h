@@ -37,6 +37,9 @@ struct Individual {
   long long deficit = 0;
 };
 
+// The individual of a solution: its tour, and a direction mask per stop from its photos.
+Individual FromSolution(const Solution& solution);
+
 class Work {
  public:
   explicit Work(const Helpers& helpers);

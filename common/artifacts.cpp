@@ -115,6 +115,7 @@ void WriteViewpoints(const std::string& path, ArtifactHeader header, const Viewp
   ArtifactWriter w(path, Stamp(std::move(header), "viewpoints"));
   w.Write("/viewpoints/positions", d.positions, {d.num_viewpoints(), 3});
   w.Write("/viewpoints/mandatory", d.mandatory);
+  w.Write("/viewpoints/homes", d.homes);
   w.Write("/directions/vectors", d.directions, {d.num_directions(), 3});
   w.Write("/directions/yaw_deg", d.yaw_deg);
   w.Write("/directions/pitch_deg", d.pitch_deg);
@@ -139,6 +140,14 @@ ViewpointsData ReadViewpoints(const std::string& path, ArtifactHeader* header) {
   if (n == 0) throw InputError(path + ": /viewpoints/positions is empty, expected the start");
   d.mandatory = r.Read<uint32_t>("/viewpoints/mandatory");
   CheckIndexRange(path, "/viewpoints/mandatory", d.mandatory, n);
+  if (r.HasDataset("/viewpoints/homes")) {
+    d.homes = r.Read<uint32_t>("/viewpoints/homes");
+    CheckIndexRange(path, "/viewpoints/homes", d.homes, n);
+    if (d.homes.empty() || d.homes[0] != 0)
+      throw InputError(path + ": /viewpoints/homes must start with 0 (the start)");
+  } else {
+    d.homes = {0};
+  }
   d.directions = r.ReadMatrix<float>("/directions/vectors", 3, &a);
   d.yaw_deg = r.ReadVector<float>("/directions/yaw_deg", a);
   d.pitch_deg = r.ReadVector<float>("/directions/pitch_deg", a);
@@ -275,6 +284,12 @@ void WriteSolution(const std::string& path, ArtifactHeader header, const Solutio
   w.Write("/photos/viewpoint", d.photo_viewpoint);
   w.Write("/photos/direction", d.photo_direction);
   w.Write("/history", d.history, {d.history.size() / 4, 4});
+  w.Write("/sorties/first", d.sortie_first);
+  w.Write("/sorties/home", d.sortie_home);
+  w.Write("/sorties/energy_j", d.sortie_energy_j);
+  w.Attr("sorties", static_cast<long long>(d.sortie_home.size()));
+  w.Attr("battery_budget_j", d.battery_budget_j);
+  w.Attr("hover_j_per_photo", d.hover_j_per_photo);
   w.Attr("fitness", d.fitness);
   w.Attr("energy_j", d.energy_j);
   w.Attr("coverage", d.coverage);
@@ -311,6 +326,20 @@ SolutionData ReadSolution(const std::string& path, ArtifactHeader* header) {
   d.photo_direction = r.ReadVector<uint16_t>("/photos/direction", d.photo_viewpoint.size());
   uint64_t g = 0;
   d.history = r.ReadMatrix<double>("/history", 4, &g);
+  if (r.HasDataset("/sorties/home")) d.sortie_home = r.Read<uint32_t>("/sorties/home");
+  if (!d.sortie_home.empty()) {
+    d.sortie_first = r.ReadVector<uint32_t>("/sorties/first", d.sortie_home.size() + 1);
+    d.sortie_energy_j = r.ReadVector<double>("/sorties/energy_j", d.sortie_home.size());
+    for (size_t i = 0; i < d.sortie_first.size(); ++i) {
+      bool ok = i == 0 ? d.sortie_first[0] == 1 : d.sortie_first[i] > d.sortie_first[i - 1];
+      if (i + 1 == d.sortie_first.size()) ok = ok && d.sortie_first[i] == d.tour.size();
+      if (!ok)
+        throw InputError(path + ": /sorties/first must rise from 1 to the tour length (" +
+                         std::to_string(d.tour.size()) + ")");
+    }
+  }
+  if (r.HasAttr("battery_budget_j")) d.battery_budget_j = r.AttrDouble("battery_budget_j");
+  if (r.HasAttr("hover_j_per_photo")) d.hover_j_per_photo = r.AttrDouble("hover_j_per_photo");
   d.fitness = r.AttrDouble("fitness");
   d.energy_j = r.AttrDouble("energy_j");
   d.coverage = r.AttrDouble("coverage");

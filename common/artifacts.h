@@ -45,6 +45,7 @@ struct CameraModel {
 struct ViewpointsData {
   std::vector<double> positions;      // n by 3
   std::vector<uint32_t> mandatory;    // t, contains 0 (the start)
+  std::vector<uint32_t> homes{0};     // h, contains 0: where sorties take off and land (SPEC 2.7)
   std::vector<float> directions;      // A by 3 unit optical axes
   std::vector<float> yaw_deg;         // A
   std::vector<float> pitch_deg;       // A
@@ -95,6 +96,14 @@ struct SolutionData {
   std::vector<uint32_t> photo_viewpoint;    // q, flight order
   std::vector<uint16_t> photo_direction;    // q
   std::vector<double> history;              // G by 4 (generation, best F, mean F, seconds)
+  // Sorties (SPEC 2.7): position in `tour` of each sortie's first stop (S + 1 entries, first
+  // = 1, last = s + 1), the home of each, and each one's energy. Empty = one sortie from 0.
+  std::vector<uint32_t> sortie_first;
+  std::vector<uint32_t> sortie_home;
+  std::vector<double> sortie_energy_j;
+  double battery_budget_j = 0;   // B, 0 = unlimited
+  double hover_j_per_photo = 0;  // hover_power_w * photo_time_s
+  size_t num_sorties() const { return sortie_home.size(); }
   double fitness = 0, energy_j = 0, coverage = 0;
   long long photos = 0;
   bool feasible = false;

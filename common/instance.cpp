@@ -5,6 +5,7 @@
 #include <cmath>
 #include <limits>
 #include <numeric>
+#include <queue>
 #include <sstream>
 
 #include "common/error.h"
@@ -120,8 +121,7 @@ std::vector<int32_t> StartBlocks(const Instance& in, const std::vector<uint8_t>&
 // Usable viewpoints: kept, in the start's strongly connected component, in a block with the
 // start, and able to sit between two different neighbours (or on a 2-cycle with the start).
 // Iterated to a fixed point because removing one viewpoint can strand another.
-std::vector<uint8_t> UsableViewpoints(const Instance& in) {
-  std::vector<uint8_t> usable = in.kept;
+std::vector<uint8_t> UsableViewpoints(const Instance& in, std::vector<uint8_t> usable) {
   if (in.num_viewpoints == 0) return usable;
   for (int iter = 0; iter < 1000; ++iter) {
     bool changed = false;
@@ -189,8 +189,168 @@ double Instance::EdgeEnergy(uint32_t i, uint32_t j) const {
   return e == UINT64_MAX ? std::numeric_limits<double>::infinity() : out_energy[e];
 }
 
+double Instance::StepEnergy(uint32_t i, uint32_t j) const {
+  uint64_t e = EdgeIndex(i, j);
+  if (e != UINT64_MAX) return out_energy[e];
+  double best = std::numeric_limits<double>::infinity();
+  if (!limited()) return best;
+  for (size_t h = 0; h < homes.size(); ++h) best = std::min(best, leg_back[h][i] + leg_out[h][j]);
+  return best;
+}
+
+double Instance::LegsEnergy(uint32_t first, uint32_t last, uint32_t* home) const {
+  double best = std::numeric_limits<double>::infinity();
+  uint32_t arg = 0;
+  for (size_t h = 0; h < homes.size(); ++h) {
+    double e = leg_out[h][first] + leg_back[h][last];
+    if (e < best) best = e, arg = static_cast<uint32_t>(h);
+  }
+  if (home) *home = arg;
+  return best;
+}
+
+std::vector<double> CheapestDistances(const std::vector<uint64_t>& ptr, const std::vector<uint32_t>& nbr,
+                                      const std::vector<double>& energy, uint32_t root) {
+  const size_t n = ptr.size() - 1;
+  std::vector<double> dist(n, std::numeric_limits<double>::infinity());
+  if (root >= n) return dist;
+  using Item = std::pair<double, uint32_t>;
+  std::priority_queue<Item, std::vector<Item>, std::greater<Item>> queue;
+  dist[root] = 0;
+  queue.push({0.0, root});
+  while (!queue.empty()) {
+    auto [d, k] = queue.top();
+    queue.pop();
+    if (d > dist[k]) continue;
+    for (uint64_t e = ptr[k]; e < ptr[k + 1]; ++e) {
+      double nd = d + energy[e];
+      if (nd < dist[nbr[e]]) {
+        dist[nbr[e]] = nd;
+        queue.push({nd, nbr[e]});
+      }
+    }
+  }
+  return dist;
+}
+
+std::vector<uint32_t> CheapestPath(const std::vector<uint64_t>& ptr, const std::vector<uint32_t>& dst,
+                                   const std::vector<double>& energy, uint32_t from, uint32_t to) {
+  const size_t n = ptr.size() - 1;
+  if (from >= n || to >= n) return {};
+  if (from == to) return {from};
+  std::vector<double> dist(n, std::numeric_limits<double>::infinity());
+  std::vector<uint32_t> prev(n, UINT32_MAX);
+  using Item = std::pair<double, uint32_t>;
+  std::priority_queue<Item, std::vector<Item>, std::greater<Item>> queue;
+  dist[from] = 0;
+  queue.push({0.0, from});
+  while (!queue.empty()) {
+    auto [d, k] = queue.top();
+    queue.pop();
+    if (d > dist[k]) continue;
+    if (k == to) break;
+    for (uint64_t e = ptr[k]; e < ptr[k + 1]; ++e) {
+      uint32_t j = dst[e];
+      double nd = d + energy[e];
+      // Ties: the lower predecessor index, so the path does not depend on the queue's order.
+      if (nd < dist[j] || (nd == dist[j] && k < prev[j])) {
+        bool push = nd < dist[j];
+        dist[j] = nd;
+        prev[j] = k;
+        if (push) queue.push({nd, j});
+      }
+    }
+  }
+  if (!std::isfinite(dist[to])) return {};
+  std::vector<uint32_t> path{to};
+  while (path.back() != from) path.push_back(prev[path.back()]);
+  std::reverse(path.begin(), path.end());
+  return path;
+}
+
+SortieSplit SplitTour(const Instance& in, const std::vector<uint32_t>& tour,
+                      const std::vector<int>& photos_at) {
+  SortieSplit out;
+  const size_t s = tour.size() > 0 ? tour.size() - 1 : 0;  // stops at positions 1..s
+  auto photos = [&](size_t i) { return i < photos_at.size() ? photos_at[i] : 0; };
+  if (s == 0) {
+    out.ok = true;
+    out.first = {1};
+    return out;
+  }
+  const double hover = in.hover_j_per_photo;
+  if (!in.limited()) {
+    double e = 0;
+    bool ok = true;
+    for (size_t i = 0; i <= s; ++i) {
+      double step = in.EdgeEnergy(tour[i], tour[(i + 1) % (s + 1)]);
+      if (!std::isfinite(step)) ok = false;
+      e += step;
+      e += hover * photos(i);
+    }
+    out.ok = ok;
+    out.energy_j = e;
+    out.first = {1, static_cast<uint32_t>(s + 1)};
+    out.home = {0};
+    out.energy = {e};
+    return out;
+  }
+  const double B = in.budget_j;
+  constexpr double kInfinity = std::numeric_limits<double>::infinity();
+  // f[b]: least energy of sorties covering stops 1..b; from[b]: first stop of the last sortie.
+  std::vector<double> f(s + 1, kInfinity), cost(s + 1, 0);
+  std::vector<int> count(s + 1, 0);
+  std::vector<uint32_t> from(s + 1, 0), home(s + 1, 0);
+  f[0] = 0;
+  for (size_t b = 1; b <= s; ++b) {
+    double inner = 0;  // edges between stops a..b, plus hover
+    inner += hover * photos(b);
+    for (size_t a = b; a >= 1; --a) {
+      if (a < b) {
+        double step = in.EdgeEnergy(tour[a], tour[a + 1]);
+        if (!std::isfinite(step)) break;  // no edge: a cut is forced before a + 1
+        inner += step + hover * photos(a);
+      }
+      if (inner > B) break;
+      if (std::isfinite(f[a - 1])) {
+        uint32_t h = 0;
+        double e = in.LegsEnergy(tour[a], tour[b], &h) + inner;
+        if (e <= B) {
+          double total = f[a - 1] + e;
+          // Least energy, then fewest sorties; ties keep the longer last sortie found first.
+          if (total < f[b] - 1e-9 || (total <= f[b] + 1e-9 && count[a - 1] + 1 < count[b])) {
+            f[b] = total;
+            cost[b] = e;
+            count[b] = count[a - 1] + 1;
+            from[b] = static_cast<uint32_t>(a);
+            home[b] = h;
+          }
+        }
+      }
+      if (a == 1) break;
+    }
+  }
+  if (!std::isfinite(f[s])) return out;
+  out.ok = true;
+  out.energy_j = f[s];
+  std::vector<size_t> ends;
+  for (size_t b = s; b >= 1; b = from[b] - 1) {
+    ends.push_back(b);
+    if (from[b] == 1) break;
+  }
+  std::reverse(ends.begin(), ends.end());
+  for (size_t b : ends) {
+    out.first.push_back(from[b]);
+    out.home.push_back(in.homes[home[b]]);
+    out.energy.push_back(cost[b]);
+  }
+  out.first.push_back(static_cast<uint32_t>(s + 1));
+  return out;
+}
+
 Instance BuildInstance(const ViewpointsData& viewpoints, const VisibilityData& visibility,
-                       const GraphData& graph, const ObjectiveWeights& weights) {
+                       const GraphData& graph, const ObjectiveWeights& weights,
+                       const SortieParams& sorties) {
   Instance in;
   const uint32_t n = static_cast<uint32_t>(viewpoints.num_viewpoints());
   const uint32_t num_dirs = static_cast<uint32_t>(viewpoints.num_directions());
@@ -222,6 +382,17 @@ Instance BuildInstance(const ViewpointsData& viewpoints, const VisibilityData& v
   }
   for (uint32_t k = 0; k < n; ++k)
     if (in.mandatory[k]) in.mandatory_list.push_back(k);
+  in.budget_j = sorties.budget_j;
+  in.hover_j_per_photo = sorties.hover_j_per_photo;
+  in.homes = viewpoints.homes.empty() ? std::vector<uint32_t>{0} : viewpoints.homes;
+  in.is_home.assign(n, 0);
+  for (uint32_t h : in.homes) {
+    if (h >= n) throw InputError("viewpoints: home " + std::to_string(h) + " out of range");
+    if (h != 0 && in.mandatory[h])
+      throw InputError("viewpoints: home " + std::to_string(h) + " is also a mandatory viewpoint");
+    in.is_home[h] = 1;
+  }
+  if (in.homes.empty() || in.homes[0] != 0) throw InputError("viewpoints: /viewpoints/homes must start with 0");
 
   // Edges between kept viewpoints only.
   in.out_ptr.assign(n + 1, 0);
@@ -264,7 +435,9 @@ Instance BuildInstance(const ViewpointsData& viewpoints, const VisibilityData& v
   in.pose_ptr.assign(num_poses + 1, 0);
   in.sample_coverable.assign(m, 0);
   for (uint64_t p = 0; p < num_poses; ++p) {
-    const bool keep = in.kept[p / num_dirs] != 0;
+    // Homes take no photos (SPEC §2.7); the start keeps its §2.5 poses with an unlimited battery.
+    const uint32_t pk = static_cast<uint32_t>(p / num_dirs);
+    const bool keep = in.kept[pk] != 0 && !(in.is_home[pk] && (pk != 0 || in.limited()));
     in.pose_ptr[p + 1] = in.pose_ptr[p];
     for (uint64_t e = visibility.pose_ptr[p]; e < visibility.pose_ptr[p + 1]; ++e) {
       uint32_t l = visibility.sample[e];
@@ -324,12 +497,36 @@ Instance BuildInstance(const ViewpointsData& viewpoints, const VisibilityData& v
   in.E_norm = e_norm > 0 ? e_norm : 1;
   in.C_max = c_max > 0 ? c_max : 1;
   in.P_norm = p_norm > 0 ? static_cast<double>(p_norm) : 1;
-  in.usable = UsableViewpoints(in);
+  std::vector<uint8_t> allowed = in.kept;
+  for (uint32_t h : in.homes)
+    if (h != 0) allowed[h] = 0;
+  if (!in.limited()) {
+    in.usable = UsableViewpoints(in, allowed);
+    return in;
+  }
+  // Limited battery: a viewpoint is usable when some home flies out to it and back (cheapest
+  // graph paths), within the budget with one photo.
+  for (uint32_t h : in.homes) {
+    in.leg_out.push_back(CheapestDistances(in.out_ptr, in.out_dst, in.out_energy, h));
+    in.leg_back.push_back(CheapestDistances(in.in_ptr, in.in_src, in.in_energy, h));
+  }
+  in.usable = allowed;
+  for (uint32_t k = 1; k < n; ++k) {
+    if (!in.usable[k]) continue;
+    double need = in.LegsEnergy(k, k, nullptr);
+    if (!std::isfinite(need)) {
+      in.usable[k] = 0;
+    } else if (need + in.hover_j_per_photo > in.budget_j) {
+      in.usable[k] = 0;
+      in.over_budget.push_back({k, need + in.hover_j_per_photo});
+    }
+  }
   return in;
 }
 
 Instance LoadInstance(const std::string& viewpoints_path, const std::string& visibility_path,
-                      const std::string& graph_path, const ObjectiveWeights& weights) {
+                      const std::string& graph_path, const ObjectiveWeights& weights,
+                      const SortieParams& sorties) {
   ArtifactHeader vis_header, graph_header;
   ViewpointsData viewpoints = ReadViewpoints(viewpoints_path);
   VisibilityData visibility = ReadVisibility(visibility_path, &vis_header);
@@ -351,7 +548,7 @@ Instance LoadInstance(const std::string& viewpoints_path, const std::string& vis
   check(visibility_path, vis_header);
   check(graph_path, graph_header);
   try {
-    return BuildInstance(viewpoints, visibility, graph, weights);
+    return BuildInstance(viewpoints, visibility, graph, weights, sorties);
   } catch (const InputError& e) {
     throw InputError(std::string(e.what()) + " (" + viewpoints_path + ", " + visibility_path + ", " +
                      graph_path + ")");
@@ -360,17 +557,28 @@ Instance LoadInstance(const std::string& viewpoints_path, const std::string& vis
 
 std::vector<std::string> InfeasibilityReasons(const Instance& in) {
   std::vector<std::string> reasons;
+  if (!in.over_budget.empty()) {
+    std::ostringstream list;
+    for (size_t i = 0; i < in.over_budget.size() && i < 5; ++i)
+      list << (i ? ", " : "") << "viewpoint " << in.over_budget[i].first << " needs "
+           << static_cast<long long>(std::ceil(in.over_budget[i].second)) << " J";
+    reasons.push_back(std::to_string(in.over_budget.size()) + " viewpoint(s) cannot be flown out to and back " +
+                      "from any home within the sortie budget of " +
+                      std::to_string(static_cast<long long>(in.budget_j)) + " J (" + list.str() +
+                      (in.over_budget.size() > 5 ? ", ..." : "") +
+                      "): add a home near them, a larger battery_wh or a smaller battery_reserve");
+  }
   for (uint32_t k : in.mandatory_list) {
     if (!in.kept[k]) {
       reasons.push_back("mandatory viewpoint " + std::to_string(k) +
-                        " is dropped by the graph (unreachable from the start)");
+                        " is dropped by the graph (unreachable from every home)");
     } else if (!in.usable[k]) {
       reasons.push_back("mandatory viewpoint " + std::to_string(k) +
                         " cannot lie on a tour through the start (no return path, or a single "
                         "neighbour under strict adjacency)");
     }
   }
-  {
+  if (!in.limited()) {
     std::vector<uint32_t> sizes;
     auto block = StartBlocks(in, in.usable, &sizes);
     uint32_t first = UINT32_MAX;
@@ -446,19 +654,6 @@ Evaluation Evaluate(const Instance& in, const Solution& s) {
   }
   for (uint32_t k : in.mandatory_list)
     if (!on_tour[k]) AddViolation(v, total, "missing mandatory viewpoint " + std::to_string(k));
-  // Energy over the tour as given (valid indices), closing back to its first stop.
-  double energy = 0;
-  if (tour.size() >= 2) {
-    for (size_t i = 0; i < tour.size(); ++i) {
-      uint32_t a = tour[i], b = tour[(i + 1) % tour.size()];
-      double e = in.EdgeEnergy(a, b);
-      if (std::isinf(e)) {
-        AddViolation(v, total, "non-edge step " + std::to_string(a) + " -> " + std::to_string(b));
-      } else {
-        energy += e;
-      }
-    }
-  }
   // Photos: distinct poses.
   const uint64_t num_poses = in.num_poses();
   std::vector<uint8_t> has_photo(n, 0);
@@ -487,6 +682,86 @@ Evaluation Evaluate(const Instance& in, const Solution& s) {
   for (uint32_t k : tour)
     if (k != 0 && !has_photo[k])
       AddViolation(v, total, "selected viewpoint without photo " + std::to_string(k));
+  // Energy per sortie (SPEC §2.7): legs, the edges between its stops, hover per photo.
+  std::vector<int> photos_at_viewpoint(n, 0);
+  for (uint64_t p : poses)
+    if (p < num_poses) ++photos_at_viewpoint[p / in.num_directions];
+  double energy = 0;
+  const double hover = in.hover_j_per_photo;
+  for (uint32_t k : tour)
+    if (k != 0 && in.is_home[k]) AddViolation(v, total, "home " + std::to_string(k) + " is a stop of the tour");
+  const size_t stops = tour.size() > 0 ? tour.size() - 1 : 0;
+  std::vector<uint32_t> first = s.sortie_first, homes = s.sortie_home;
+  if (homes.empty() && stops > 0) {
+    first = {1, static_cast<uint32_t>(stops + 1)};
+    homes = {0};
+  }
+  bool sorties_ok = true;
+  if (!homes.empty()) {
+    sorties_ok = first.size() == homes.size() + 1 && first.front() == 1 && first.back() == stops + 1;
+    for (size_t i = 1; i < first.size() && sorties_ok; ++i) sorties_ok = first[i] > first[i - 1];
+  }
+  if (!sorties_ok || tour.size() != s.tour.size()) {
+    AddViolation(v, total, "bad sorties: /sorties/first must rise from 1 to " + std::to_string(stops + 1) +
+                               " with one home per sortie");
+    homes.clear();
+    first.clear();
+  }
+  if (!in.limited() && homes.size() > 1)
+    AddViolation(v, total, "bad sorties: " + std::to_string(homes.size()) +
+                               " sorties with an unlimited battery, expected one");
+  for (size_t q = 0; q < homes.size(); ++q) {
+    const uint32_t h = homes[q];
+    size_t hi = std::find(in.homes.begin(), in.homes.end(), h) - in.homes.begin();
+    if (hi == in.homes.size()) {
+      AddViolation(v, total, "sortie " + std::to_string(q + 1) + " flies from viewpoint " + std::to_string(h) +
+                                 ", which is no home");
+      ev.sortie_energy_j.push_back(0);
+      continue;
+    }
+    const size_t a = first[q], b = first[q + 1] - 1;  // stop positions
+    double e = 0;
+    bool steps_ok = true;
+    auto step = [&](uint32_t x, uint32_t y) {
+      double d = in.EdgeEnergy(x, y);
+      if (std::isinf(d)) {
+        AddViolation(v, total, "non-edge step " + std::to_string(x) + " -> " + std::to_string(y));
+        steps_ok = false;
+        return 0.0;
+      }
+      return d;
+    };
+    // Summed in flight order (out leg, edges, back leg), as the single tour always was.
+    double back = 0;
+    if (!in.limited()) {
+      e += step(0, tour[a]);
+      back = step(tour[b], 0);
+    } else {
+      double out = in.leg_out[hi][tour[a]];
+      back = in.leg_back[hi][tour[b]];
+      if (std::isinf(out) || std::isinf(back)) {
+        AddViolation(v, total, "sortie " + std::to_string(q + 1) + ": no path from home " + std::to_string(h) +
+                                   " to viewpoint " + std::to_string(tour[a]) + " or back from " +
+                                   std::to_string(tour[b]));
+        steps_ok = false;
+        out = back = 0;
+      }
+      e += out;
+    }
+    for (size_t i = a; i < b; ++i) e += step(tour[i], tour[i + 1]);
+    e += back;
+    for (size_t i = a; i <= b; ++i) e += hover * photos_at_viewpoint[tour[i]];
+    if (q == 0 && !in.limited()) e += hover * photos_at_viewpoint[0];  // the start's own photos
+    if (in.limited() && steps_ok && e > in.budget_j * (1 + 1e-12)) {
+      AddViolation(v, total, "sortie " + std::to_string(q + 1) + " needs " + std::to_string(e) +
+                                 " J, above the budget of " + std::to_string(in.budget_j) + " J");
+    }
+    energy += e;
+    ev.sortie_energy_j.push_back(e);
+  }
+  if (homes.empty() && photos_at_viewpoint.size() > 0) energy += hover * photos_at_viewpoint[0];
+  ev.sortie_first = first;
+  ev.sortie_home = homes;
   // Coverage: per-sample counts and hemisphere masks.
   std::vector<uint32_t> count(in.num_samples, 0), mask(in.num_samples, 0);
   for (uint64_t p : poses) {

@@ -16,6 +16,12 @@ struct ObjectiveWeights {
   double w_e = 1, w_c = 1, w_p = 1;
 };
 
+// Battery-limited sorties (SPEC §2.7). budget_j = 0: unlimited, one sortie flown as §2.5's tour.
+struct SortieParams {
+  double budget_j = 0;           // B per sortie, J
+  double hover_j_per_photo = 0;  // hover_power_w * photo_time_s
+};
+
 struct Instance {
   uint32_t num_viewpoints = 0;  // n, all of V (dropped ones keep their indices)
   uint32_t num_directions = 0;  // |A|
@@ -64,28 +70,54 @@ struct Instance {
   std::vector<uint8_t> usable;
   std::vector<uint32_t> mandatory_list;  // the viewpoints of T, ascending (0 first)
 
+  // Sorties (SPEC §2.7). Homes take off and land sorties; they take no photos and are never
+  // stops (with an unlimited battery the start keeps its §2.5 role and its photos).
+  std::vector<uint32_t> homes{0};       // viewpoint indices, 0 first
+  std::vector<uint8_t> is_home;         // n
+  double budget_j = 0;                  // B; 0 = unlimited
+  double hover_j_per_photo = 0;
+  // Cheapest graph paths per home (limited battery only): leg_out[h][k] from homes[h] to k,
+  // leg_back[h][k] from k back to homes[h]; +infinity when there is none.
+  std::vector<std::vector<double>> leg_out, leg_back;
+  // Kept viewpoints that no home can fly out to and back from within B (with one photo).
+  std::vector<std::pair<uint32_t, double>> over_budget;  // (viewpoint, energy needed)
+  bool limited() const { return budget_j > 0; }
+
   uint32_t num_poses() const { return num_viewpoints * num_directions; }
   // Energy of edge (i, j), or +infinity when the graph has no such edge. O(log deg).
   double EdgeEnergy(uint32_t i, uint32_t j) const;
+  // The cost the heuristics give a step i -> j of the giant tour: the edge, or with a limited
+  // battery and no edge, landing at the best home after i and taking off again towards j
+  // (min over homes of leg_back[h][i] + leg_out[h][j]; the split then must cut there).
+  double StepEnergy(uint32_t i, uint32_t j) const;
+  // Out and back legs of a sortie from `first` to `last` at its cheapest home; *home gets the
+  // index into `homes` (lowest on ties). +infinity when no home reaches both.
+  double LegsEnergy(uint32_t first, uint32_t last, uint32_t* home) const;
   // Index into out_dst of edge (i, j), or UINT64_MAX.
   uint64_t EdgeIndex(uint32_t i, uint32_t j) const;
 };
 
 // Builds the instance from the three artifacts' contents (already known to belong together).
 Instance BuildInstance(const ViewpointsData& viewpoints, const VisibilityData& visibility,
-                       const GraphData& graph, const ObjectiveWeights& weights = {});
+                       const GraphData& graph, const ObjectiveWeights& weights = {},
+                       const SortieParams& sorties = {});
 
 // Reads the three artifacts and checks through inputs_json that they come from the same
 // viewpoints.h5 (visibility and graph record its hash under role "viewpoints"); throws
 // InputError naming the files otherwise.
 Instance LoadInstance(const std::string& viewpoints_path, const std::string& visibility_path,
-                      const std::string& graph_path, const ObjectiveWeights& weights = {});
+                      const std::string& graph_path, const ObjectiveWeights& weights = {},
+                      const SortieParams& sorties = {});
 
 // A solution: the cyclic tour from the start (tour[0] == 0, no repeat at the end) and the
 // photos as (viewpoint, direction) in flight order.
 struct Solution {
   std::vector<uint32_t> tour;
   std::vector<std::pair<uint32_t, uint16_t>> photos;
+  // Sorties: position in `tour` of each one's first stop (S + 1 entries: 1 ... tour.size()) and
+  // its home (a viewpoint of `homes`). Empty: one sortie from the start.
+  std::vector<uint32_t> sortie_first;
+  std::vector<uint32_t> sortie_home;
 };
 
 struct Evaluation {
@@ -96,7 +128,34 @@ struct Evaluation {
   double coverage_ratio = 0;            // C / C_max
   long long photos = 0;                 // P
   double fitness = 0;                   // F
+  // The sorties as evaluated (one from 0 when the solution names none), with their energies:
+  // legs, edges between stops and hover per photo.
+  std::vector<uint32_t> sortie_first, sortie_home;
+  std::vector<double> sortie_energy_j;
 };
+
+// Route-first, cluster-second (Beasley 1983, Prins 2004): the split of the tour's stops
+// (tour[1..s], in order) into consecutive sorties of least total energy within the budget, each
+// flown from its cheapest home, as a shortest path over the cut points. `photos_at[i]` = photos at
+// tour[i]. A step that is no graph edge must be a cut. Unlimited battery: one sortie, the closed
+// tour. ok = false when no split fits (a stop that cannot be flown alone).
+struct SortieSplit {
+  bool ok = false;
+  double energy_j = 0;  // sum over sorties, hover included
+  std::vector<uint32_t> first, home;
+  std::vector<double> energy;
+};
+SortieSplit SplitTour(const Instance& instance, const std::vector<uint32_t>& tour,
+                      const std::vector<int>& photos_at);
+
+// Cheapest path by energy from `from` to `to` over CSR edges (ptr, dst, energy), ties broken by
+// the lower viewpoint index: the viewpoints from `from` to `to` inclusive, empty when none.
+std::vector<uint32_t> CheapestPath(const std::vector<uint64_t>& ptr, const std::vector<uint32_t>& dst,
+                                   const std::vector<double>& energy, uint32_t from, uint32_t to);
+// Energies of the cheapest paths from `root` to every viewpoint (backward = false) or from every
+// viewpoint to `root` (backward = true, over the reversed CSR given).
+std::vector<double> CheapestDistances(const std::vector<uint64_t>& ptr, const std::vector<uint32_t>& nbr,
+                                      const std::vector<double>& energy, uint32_t root);
 
 // Feasibility (SPEC §2.5) with the list of violations, and E, C, P, F.
 Evaluation Evaluate(const Instance& instance, const Solution& solution);

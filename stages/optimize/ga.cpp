@@ -52,7 +52,9 @@ struct Ga {
           Work w(helpers);
           w.set_fast_swaps(opt.fast_swaps);
           return w;
-        }) {}
+        }) {
+    helpers.split_in_search = opt.split_in_search;
+  }
 
   bool additions() const { return opt.ls_photos || opt.ls_swaps || opt.ls_viewpoints; }
 
@@ -149,7 +151,7 @@ struct Ga {
       uint32_t next = UINT32_MAX;
       uint32_t sa = succ_a[cur], sb = succ_b[cur];
       auto ok = [&](uint32_t s) {
-        return s != UINT32_MAX && member[s] && !done[s] && std::isfinite(in.EdgeEnergy(cur, s));
+        return s != UINT32_MAX && member[s] && !done[s] && std::isfinite(in.StepEnergy(cur, s));
       };
       if (sa == sb && ok(sa)) {
         next = sa;  // a common edge
@@ -175,7 +177,7 @@ struct Ga {
       cur = next;
       --left;
     }
-    while (tour.size() > 1 && !std::isfinite(in.EdgeEnergy(tour.back(), 0))) tour.pop_back();
+    while (tour.size() > 1 && !std::isfinite(in.StepEnergy(tour.back(), 0))) tour.pop_back();
     Individual child;
     child.tour = tour;
     child.mask.resize(tour.size());
@@ -209,7 +211,7 @@ struct Ga {
       for (uint64_t e = in.out_ptr[pred]; e < in.out_ptr[pred + 1]; ++e) {
         uint32_t u = in.out_dst[e];
         if (u == k || w.OnTour(u) || !in.usable[u] || !helpers.seeing_dirs[u]) continue;
-        if (std::isfinite(in.EdgeEnergy(u, succ))) options.push_back(u);
+        if (std::isfinite(in.StepEnergy(u, succ))) options.push_back(u);
       }
       if (options.empty()) continue;
       uint32_t u = options[rng() % options.size()];
@@ -405,6 +407,8 @@ struct Ga {
     w.Load(best);
     result.solution = w.ToSolution();
     result.internal_fitness = best.fitness;
+    // The giant tour closed through the start, before any split (the unlimited plan's E).
+    result.stats["giant_tour_energy_j"] = w.energy() + in.hover_j_per_photo * static_cast<double>(w.photos());
     result.stats["generations"] = generations_done;
     result.stats["population"] = N;
     double seconds = Since(t0);
@@ -509,6 +513,7 @@ SolveResult RunGreedy(const Instance& in, const GreedyOptions& options) {
   SolveResult result;
   result.solution = w.ToSolution();
   result.internal_fitness = w.Fitness();
+  result.stats["giant_tour_energy_j"] = w.energy() + in.hover_j_per_photo * static_cast<double>(w.photos());
   result.status = "ok";
   result.stats["seconds"] = RecordedSeconds(Since(t0));
   return result;

@@ -31,6 +31,8 @@ struct GaOptions {
   int tour_kicks = 0;          // double-bridge kicks of the iterated tour search per improved individual
   bool fast_swaps = true;      // faster overlap lists in the swap search (same results; speed only)
   int neighbours = 10;         // neighbour-list length for tour moves
+  // Limited battery: rank by the optimal sortie split (joint) or split the best once (post-hoc).
+  bool split_in_search = true;
   uint64_t seed = 1;
 };
 

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <cstdlib>
 
+#include "common/drone.h"
 #include "common/error.h"
 #include "common/hash.h"
 #include "common/stage_main.h"
@@ -45,6 +46,7 @@ GaOptions GaFromOptions(const Options& o, const std::string& preset) {
   set_int("tour_kicks", ga.tour_kicks);
   set_bool("fast_swaps", ga.fast_swaps);
   set_bool("seed_greedy", ga.seed_greedy);
+  ga.split_in_search = o.GetString("sortie_split") == "joint";
   ga.time_limit_s = o.GetDouble("time_limit");
   ga.seed = static_cast<uint64_t>(o.GetInt("seed"));
   return ga;
@@ -66,7 +68,19 @@ void FillFromEvaluation(const Instance& in, const Solution& s, SolutionData& d) 
   d.feasible = ev.feasible;
   d.w_e = in.weights.w_e, d.w_c = in.weights.w_c, d.w_p = in.weights.w_p;
   d.E_norm = in.E_norm, d.C_max = in.C_max, d.P_norm = in.P_norm;
+  d.battery_budget_j = in.budget_j;
+  d.hover_j_per_photo = in.hover_j_per_photo;
+  d.sortie_first = ev.sortie_first;
+  d.sortie_home = ev.sortie_home;
+  d.sortie_energy_j = ev.sortie_energy_j;
   for (size_t i = 0; i < ev.violations.size() && i < 5; ++i) spdlog::warn("violation: {}", ev.violations[i]);
+  if (in.limited()) {
+    double worst = 0;
+    for (double e : ev.sortie_energy_j) worst = std::max(worst, e);
+    spdlog::info("sorties: {} (budget {:.0f} J, largest {:.0f} J = {:.1f}%, lower bound ceil(E/B) = {})",
+                 ev.sortie_home.size(), in.budget_j, worst, 100.0 * worst / in.budget_j,
+                 static_cast<long long>(std::ceil(ev.energy_j / in.budget_j - 1e-9)));
+  }
 }
 
 MipOptions MipFromOptions(const Options& o) {
@@ -129,6 +143,10 @@ void AddOptimizeOptions(Options& o) {
   o.AddBool("reduce", true, "mip: optimum-preserving reductions");
   o.AddInt("bound_lp_max_columns", 100000, 0, 2e9,
            "bound: LP phases only for models up to this many columns (the Lagrangian bound always runs)");
+  AddDroneOptions(o, DroneUse::kOptimize);
+  o.AddString("sortie_split", "joint", {"joint", "posthoc"},
+              "limited battery: split the tour into sorties inside the search (joint) or once "
+              "after it (posthoc, the benchmark's baseline)");
   o.AddDouble("warm_start_time", 10, 0, 1e6,
               "mip/bound: seconds of GA (default preset) whose best solution warm-starts CBC (0: none)");
 }
@@ -152,6 +170,7 @@ SolutionData SolveInstance(const Instance& in, const Options& o) {
     SolveResult r = RunGreedy(in);
     FillFromEvaluation(in, r.solution, d);
     d.status = r.status;
+    d.stats = r.stats;
     spdlog::info("greedy: F={:.9g} E={:.1f} J C={:.4f} P={}", d.fitness, d.energy_j, d.coverage, d.photos);
   } else {
     MipOptions m = MipFromOptions(o);
@@ -192,21 +211,52 @@ Evaluation EvaluateSolutionFile(const Instance& in, const std::string& path) {
     throw InputError(path + ": /photos/viewpoint and /photos/direction differ in length");
   for (size_t i = 0; i < s.photo_viewpoint.size(); ++i)
     sol.photos.push_back({s.photo_viewpoint[i], s.photo_direction[i]});
+  sol.sortie_first = s.sortie_first;
+  sol.sortie_home = s.sortie_home;
   Evaluation ev = Evaluate(in, sol);
   std::printf("solution: %s\nfeasible: %s\nF: %.12g (recorded %.12g)\nE_j: %.6f\nC/C_max: %.9f\n"
               "P: %lld\nviolations: %zu\n",
               path.c_str(), ev.feasible ? "yes" : "no", ev.fitness, s.fitness, ev.energy_j,
               ev.coverage_ratio, ev.photos, ev.violations.size());
+  std::printf("sorties: %zu budget_j: %.3f\n", ev.sortie_home.size(), in.budget_j);
+  for (size_t q = 0; q < ev.sortie_home.size(); ++q)
+    std::printf("  sortie %zu: home %u stops %u energy_j %.6f (recorded %.6f)\n", q + 1, ev.sortie_home[q],
+                ev.sortie_first[q + 1] - ev.sortie_first[q], ev.sortie_energy_j[q],
+                q < s.sortie_energy_j.size() ? s.sortie_energy_j[q] : 0.0);
   for (const auto& v : ev.violations) std::printf("  %s\n", v.c_str());
   std::fflush(stdout);
   return ev;
+}
+
+SortieParams ResolveSorties(const Options& o) {
+  DroneParams drone = ResolveDrone(o);
+  const std::string solver = o.GetString("solver");
+  // Single-tour solvers: the paper's GA (SPEC §2.7: --preset paper implies an unlimited battery
+  // and no hover term), the exact model and the bound (they model §2.5 only).
+  const bool single_tour = solver == "mip" || solver == "bound" || (solver == "ga" && o.GetString("preset") == "paper");
+  if (single_tour) {
+    const std::string what = solver == "ga" ? "--preset paper (the paper's single-tour GA)" : "--solver " + solver;
+    if (o.IsSet("battery_wh") && o.GetDouble("battery_wh") > 0)
+      throw UsageError(what + " does not plan battery-limited sorties; use --battery_wh 0 or --solver ga / greedy");
+    if (o.IsSet("hover_power_w") && o.GetDouble("hover_power_w") > 0)
+      throw UsageError(what + " has no hover-energy term; use --hover_power_w 0 or --solver ga / greedy");
+    return {};
+  }
+  return {drone.BudgetJ(), drone.HoverJPerPhoto()};
 }
 
 void RunOptimize(const Options& o) {
   ObjectiveWeights w{o.GetDouble("w_e"), o.GetDouble("w_c"), o.GetDouble("w_p")};
   const std::string vp = o.GetString("viewpoints"), vis = o.GetString("visibility"),
                     graph = o.GetString("graph");
-  Instance in = LoadInstance(vp, vis, graph, w);
+  SortieParams sorties = ResolveSorties(o);
+  if (o.IsSet("evaluate") && !o.GetString("evaluate").empty() && !o.IsSet("battery_wh") &&
+      !o.IsSet("hover_power_w") && !o.IsSet("profile")) {
+    // Re-check under the budget the solution was planned for, unless told otherwise.
+    SolutionData recorded = ReadSolution(o.GetString("evaluate"));
+    sorties = {recorded.battery_budget_j, recorded.hover_j_per_photo};
+  }
+  Instance in = LoadInstance(vp, vis, graph, w, sorties);
   if (!in.lost_samples.empty()) {
     std::string list;
     for (size_t i = 0; i < in.lost_samples.size() && i < 20; ++i)
@@ -230,6 +280,9 @@ void RunOptimize(const Options& o) {
   spdlog::info("instance: n={} |A|={} m={} constrained={} edges={} E_norm={:.1f} C_max={:.3f} P_norm={}",
                in.num_viewpoints, in.num_directions, in.num_samples, constrained, in.out_dst.size(),
                in.E_norm, in.C_max, in.P_norm);
+  if (in.limited())
+    spdlog::info("sorties: budget B={:.0f} J per battery, hover {:.1f} J per photo, {} home(s)", in.budget_j,
+                 in.hover_j_per_photo, in.homes.size());
   SolutionData d = SolveInstance(in, o);
   d.stats["lost_samples"] = static_cast<double>(in.lost_samples.size());
   ArtifactHeader header;
@@ -239,12 +292,13 @@ void RunOptimize(const Options& o) {
       {InputEntry("viewpoints", vp), InputEntry("visibility", vis), InputEntry("graph", graph)});
   WriteSolution(o.GetString("output"), header, d);
   std::printf("%s: solver=%s preset=%s F=%.9g E_j=%.3f coverage=%.6f photos=%lld feasible=%s "
-              "status=%s seconds=%.3f generations=%.0f gen_per_s=%.3f bound=%.9g\n",
+              "status=%s seconds=%.3f generations=%.0f gen_per_s=%.3f bound=%.9g sorties=%zu budget_j=%.1f giant_j=%.3f\n",
               o.GetString("output").c_str(), d.solver.c_str(), d.preset.c_str(), d.fitness, d.energy_j,
               d.coverage, d.photos, d.feasible ? "yes" : "no", d.status.c_str(), d.seconds,
               d.stats.count("generations") ? d.stats.at("generations") : 0.0,
               d.stats.count("generations_per_second") ? d.stats.at("generations_per_second") : 0.0,
-              d.has_bound ? d.bound : 0.0);
+              d.has_bound ? d.bound : 0.0, d.num_sorties(), d.battery_budget_j,
+              d.stats.count("giant_tour_energy_j") ? d.stats.at("giant_tour_energy_j") : d.energy_j);
   if (!d.feasible) throw Error("the " + d.solver + " solver returned an infeasible solution (written for inspection)");
 }
 

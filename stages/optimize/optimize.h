@@ -18,6 +18,11 @@ void AddOptimizeOptions(Options& options);
 // of SPEC §3 filled from Evaluate()). `options` as declared by AddOptimizeOptions.
 SolutionData SolveInstance(const Instance& instance, const Options& options);
 
+// The sortie budget and hover cost in force (SPEC §2.7): the drone options, except for the
+// single-tour solvers (--preset paper, mip, bound), which plan §2.5's tour and refuse (exit 2) an
+// explicit battery or hover power.
+SortieParams ResolveSorties(const Options& options);
+
 // The whole stage: load and check the instance, solve, write --output (or re-check --evaluate).
 void RunOptimize(const Options& options);
 

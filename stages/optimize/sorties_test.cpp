@@ -1,6 +1,9 @@
 // Sorties (SPEC §2.7): battery-limited plans, the split inside the search, and the promise that
 // an unlimited battery with no hover cost reproduces the single-tour solutions of before.
+#include <cmath>
 #include <cstdlib>
+#include <limits>
+#include <map>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -9,6 +12,7 @@
 
 #include "common/artifacts.h"
 #include "common/instance.h"
+#include "stages/optimize/ga.h"
 #include "stages/optimize/test_fixtures.h"
 
 namespace viewtour {
@@ -61,6 +65,289 @@ TEST(Sorties, UnlimitedBatteryReproducesTheSingleTourSolutions) {
     GTEST_SKIP() << "wrote " << golden;
   }
   EXPECT_EQ(got, Bytes(golden));
+  fs::remove_all(dir);
+}
+
+// A limited-battery instance: the synthetic one with `homes` and a budget of `budget_j`.
+Instance Limited(const Synthetic& syn, double budget_j, double hover_j = 50) {
+  return BuildInstance(syn.vp, syn.vis, syn.graph, {}, SortieParams{budget_j, hover_j});
+}
+
+// Brute force over every set of cut points (s <= 14), each sortie at its best home.
+double BruteForceSplit(const Instance& in, const std::vector<uint32_t>& tour, const std::vector<int>& photos) {
+  const size_t s = tour.size() - 1;
+  double best = std::numeric_limits<double>::infinity();
+  for (uint32_t cuts = 0; cuts < (1u << (s - 1)); ++cuts) {
+    double total = 0;
+    size_t a = 1;
+    bool ok = true;
+    for (size_t b = 1; b <= s && ok; ++b) {
+      if (b < s && !(cuts >> (b - 1) & 1u)) continue;  // no cut after stop b
+      double e = std::numeric_limits<double>::infinity();
+      for (size_t h = 0; h < in.homes.size(); ++h) {
+        double x = in.leg_out[h][tour[a]] + in.leg_back[h][tour[b]];
+        e = std::min(e, x);
+      }
+      for (size_t i = a; i < b; ++i) e += in.EdgeEnergy(tour[i], tour[i + 1]);
+      for (size_t i = a; i <= b; ++i) e += in.hover_j_per_photo * photos[i];
+      if (!(e <= in.budget_j)) ok = false;
+      total += e;
+      a = b + 1;
+    }
+    if (ok) best = std::min(best, total);
+  }
+  return best;
+}
+
+TEST(Sorties, SplitIsTheOptimalSplitOfTheTour) {
+  int checked = 0, multi = 0;
+  for (uint64_t seed = 1; seed <= 12; ++seed) {
+    Synthetic syn = MakeSynthetic(seed, 16, 3, 30, 35, 0.2);
+    syn.vp.homes = {0, 1 + static_cast<uint32_t>(seed % 5)};
+    Instance unlimited = BuildInstance(syn.vp, syn.vis, syn.graph);
+    // A random tour along graph edges of usable viewpoints (a path; the split needs no closure).
+    std::mt19937_64 rng(seed);
+    std::vector<uint32_t> tour{0};
+    std::vector<uint8_t> used(unlimited.num_viewpoints, 0);
+    used[0] = 1;
+    for (uint32_t home : syn.vp.homes) used[home] = 1;
+    for (int step = 0; step < 12; ++step) {
+      std::vector<uint32_t> next;
+      for (uint64_t e = unlimited.out_ptr[tour.back()]; e < unlimited.out_ptr[tour.back() + 1]; ++e)
+        if (!used[unlimited.out_dst[e]]) next.push_back(unlimited.out_dst[e]);
+      if (next.empty()) break;
+      uint32_t k = next[rng() % next.size()];
+      used[k] = 1;
+      tour.push_back(k);
+    }
+    if (tour.size() < 5) continue;
+    std::vector<int> photos(tour.size(), 0);
+    for (size_t i = 1; i < tour.size(); ++i) photos[i] = 1 + static_cast<int>(rng() % 3);
+    Instance probe = Limited(syn, 1e12);
+    double closed = 0;
+    for (size_t i = 1; i + 1 < tour.size(); ++i) closed += probe.EdgeEnergy(tour[i], tour[i + 1]);
+    for (double share : {0.35, 0.6, 1.5}) {
+      Instance in = Limited(syn, share * closed + 4000);
+      SortieSplit split = SplitTour(in, tour, photos);
+      double brute = BruteForceSplit(in, tour, photos);
+      ASSERT_EQ(split.ok, std::isfinite(brute)) << "seed " << seed;
+      if (!split.ok) continue;
+      EXPECT_NEAR(split.energy_j, brute, 1e-6 * brute) << "seed " << seed << " share " << share;
+      ASSERT_EQ(split.first.size(), split.home.size() + 1);
+      EXPECT_EQ(split.first.front(), 1u);
+      EXPECT_EQ(split.first.back(), tour.size());
+      double sum = 0;
+      for (double e : split.energy) {
+        EXPECT_LE(e, in.budget_j);
+        sum += e;
+      }
+      EXPECT_NEAR(sum, split.energy_j, 1e-6 * sum);
+      // The evaluator agrees with the split (photos at the stops as counted).
+      Solution sol;
+      sol.tour = tour;
+      for (size_t i = 1; i < tour.size(); ++i)
+        for (int a = 0; a < photos[i]; ++a) sol.photos.push_back({tour[i], static_cast<uint16_t>(a)});
+      sol.sortie_first = split.first;
+      sol.sortie_home = split.home;
+      Evaluation ev = Evaluate(in, sol);
+      EXPECT_NEAR(ev.energy_j, split.energy_j, 1e-6 * split.energy_j);
+      ASSERT_EQ(ev.sortie_energy_j.size(), split.energy.size());
+      for (size_t q = 0; q < split.energy.size(); ++q) EXPECT_NEAR(ev.sortie_energy_j[q], split.energy[q], 1e-6);
+      for (const auto& v : ev.violations) EXPECT_EQ(v.find("sortie"), std::string::npos) << v;
+      ++checked;
+      if (split.home.size() > 1) ++multi;
+    }
+  }
+  EXPECT_GE(checked, 20);
+  EXPECT_GE(multi, 8) << "too few splits with several sorties: the test checks little";
+}
+
+TEST(Sorties, EvaluatorFlagsASortieOverBudgetAndABadHome) {
+  Synthetic syn = MakeSynthetic(5, 20, 3, 40, 40, 0.25);
+  Instance in = Limited(syn, 1e12);
+  SolveResult r = RunGreedy(in);
+  Evaluation ok = Evaluate(in, r.solution);
+  ASSERT_TRUE(ok.feasible) << ok.violations[0];
+  ASSERT_EQ(ok.sortie_energy_j.size(), 1u);
+  Instance tight = Limited(syn, ok.sortie_energy_j[0] * 0.9);
+  Evaluation over = Evaluate(tight, r.solution);  // the same single sortie, now over budget
+  EXPECT_FALSE(over.feasible);
+  bool flagged = false;
+  for (const auto& v : over.violations) flagged |= v.find("above the budget") != std::string::npos;
+  EXPECT_TRUE(flagged);
+  Solution bad = r.solution;
+  bad.sortie_first = {1, static_cast<uint32_t>(bad.tour.size())};
+  bad.sortie_home = {3};  // not a home
+  Evaluation nohome = Evaluate(in, bad);
+  EXPECT_FALSE(nohome.feasible);
+}
+
+// Every sortie of the GA's and the greedy plan fits the budget, on instances that need several,
+// and the split inside the search never loses to splitting the GA's best tour afterwards on the
+// same individual (the joint fitness is the split's).
+TEST(Sorties, GaAndGreedyPlansFitTheBudget) {
+  int multi = 0;
+  for (uint64_t seed : {3, 8, 13}) {
+    Synthetic syn = MakeSynthetic(seed, 36, 4, 70, 30, 0.1);
+    syn.vp.homes = {0, 7};
+    Instance probe = Limited(syn, 1e12, 60);
+    SolveResult g0 = RunGreedy(probe);
+    double e_one = Evaluate(probe, g0.solution).energy_j;
+    Instance in = Limited(syn, 0.4 * e_one, 60);
+    CheckInstanceFeasible(in, "synthetic");
+    GaOptions ga = GaPreset("default");
+    ga.seed = seed;
+    ga.generations = 15;
+    for (int solver = 0; solver < 2; ++solver) {
+      SolveResult r = solver == 0 ? RunGreedy(in) : RunGa(in, ga);
+      Evaluation ev = Evaluate(in, r.solution);
+      EXPECT_TRUE(ev.feasible) << (ev.violations.empty() ? "" : ev.violations[0]);
+      ASSERT_FALSE(ev.sortie_energy_j.empty());
+      for (double e : ev.sortie_energy_j) EXPECT_LE(e, in.budget_j);
+      EXPECT_GE(static_cast<double>(ev.sortie_energy_j.size()), std::ceil(ev.energy_j / in.budget_j - 1e-9));
+      if (ev.sortie_energy_j.size() > 1) ++multi;
+      for (uint32_t h : ev.sortie_home) EXPECT_TRUE(h == 0 || h == 7);
+      if (solver == 1) EXPECT_NEAR(ev.fitness, r.internal_fitness, 1e-9);
+    }
+  }
+  EXPECT_GE(multi, 4);
+}
+
+TEST(Sorties, StageRefusesWhatItCannotPlan) {
+  fs::path dir = TempDir() / "refuse";
+  fs::create_directories(dir);
+  Files f = WriteArtifacts(MakeSynthetic(11, 20, 3, 40, 40, 0.25), dir, "r");
+  const std::string out = (dir / "x.h5").string();
+  std::string log;
+  for (const char* solver : {"--solver mip", "--solver bound", "--solver ga --preset paper"}) {
+    EXPECT_EQ(RunCommand(Args(f) + " " + solver + " --battery_wh 50 --output " + out, &log), 2) << log;
+    EXPECT_NE(log.find("does not plan battery-limited sorties"), std::string::npos) << log;
+  }
+  EXPECT_EQ(RunCommand(Args(f) + " --solver mip --hover_power_w 100 --output " + out, &log), 2) << log;
+  EXPECT_EQ(RunCommand(Args(f) + " --profile nosuch --output " + out, &log), 2) << log;
+  EXPECT_NE(log.find("'nosuch' is not one of mavic3e"), std::string::npos) << log;
+  // A battery too small for any out-and-back flight: exit 3, the viewpoint and its energy named.
+  EXPECT_EQ(RunCommand(Args(f) + " --battery_wh 0.05 --output " + out, &log), 3) << log;
+  EXPECT_NE(log.find("cannot be flown out to and back from any home"), std::string::npos) << log;
+  EXPECT_NE(log.find(" J"), std::string::npos) << log;
+  EXPECT_FALSE(fs::exists(out));
+  fs::remove_all(dir);
+}
+
+TEST(Sorties, LimitedPlansAreTheSameForAnyThreadCount) {
+  fs::path dir = TempDir() / "threads";
+  fs::create_directories(dir);
+  Synthetic syn = MakeSynthetic(21, 30, 4, 60, 30, 0.1);
+  syn.vp.homes = {0, 4};
+  Files f = WriteArtifacts(syn, dir, "t");
+  std::string log;
+  const std::string common = "SOURCE_DATE_EPOCH=1700000000 " + Args(f) +
+                             " --battery_wh 3 --battery_reserve 0 --generations 10 --seed 3 --log_level warn";
+  ASSERT_EQ(RunCommand(common + " --threads 1 --output " + (dir / "a.h5").string(), &log), 0) << log;
+  ASSERT_EQ(RunCommand(common + " --threads 2 --output " + (dir / "b.h5").string(), &log), 0) << log;
+  EXPECT_EQ(Bytes((dir / "a.h5").string()), Bytes((dir / "b.h5").string()));
+  SolutionData d = ReadSolution((dir / "a.h5").string());
+  EXPECT_GE(d.num_sorties(), 2u) << "the budget should need several sorties";
+  EXPECT_DOUBLE_EQ(d.battery_budget_j, 3.0 * 3600);
+  ASSERT_EQ(RunCommand(Args(f) + " --evaluate " + (dir / "a.h5").string(), &log), 0) << log;
+  EXPECT_NE(log.find("feasible: yes"), std::string::npos) << log;
+  fs::remove_all(dir);
+}
+
+// Cheapest energies from `root` (forward) or to `root` (backward) by a plain O(n^2) Dijkstra over
+// graph.h5's edges: written here on purpose, independent of the optimizer's code.
+std::vector<double> PlainDijkstra(const GraphData& g, uint32_t root, bool backward) {
+  const size_t n = g.kept.size();
+  std::vector<std::vector<std::pair<uint32_t, double>>> adj(n);
+  for (uint32_t i = 0; i < n; ++i)
+    for (uint64_t e = g.src_ptr[i]; e < g.src_ptr[i + 1]; ++e) {
+      if (backward) adj[g.dst[e]].push_back({i, g.energy[e]});
+      else adj[i].push_back({g.dst[e], g.energy[e]});
+    }
+  std::vector<double> dist(n, std::numeric_limits<double>::infinity());
+  std::vector<uint8_t> done(n, 0);
+  dist[root] = 0;
+  for (;;) {
+    size_t u = n;
+    for (size_t k = 0; k < n; ++k)
+      if (!done[k] && std::isfinite(dist[k]) && (u == n || dist[k] < dist[u])) u = k;
+    if (u == n) break;
+    done[u] = 1;
+    for (auto [v, w] : adj[u]) dist[v] = std::min(dist[v], dist[u] + w);
+  }
+  return dist;
+}
+
+double GraphEdge(const GraphData& g, uint32_t i, uint32_t j) {
+  for (uint64_t e = g.src_ptr[i]; e < g.src_ptr[i + 1]; ++e)
+    if (g.dst[e] == j) return g.energy[e];
+  return std::numeric_limits<double>::infinity();
+}
+
+// A real dataset through the real stages, with a battery that needs several sorties: every
+// sortie of the GA's and the greedy plan fits the budget, recomputed here from graph.h5 alone.
+TEST(Sorties, RealDatasetSortiesFitTheBudgetRecomputedIndependently) {
+  const std::string bin = VIEWTOUR_BIN_DIR;
+  for (const char* exe : {"viewtour-surface", "viewtour-viewpoints", "viewtour-visibility", "viewtour-graph"})
+    ASSERT_TRUE(fs::exists(bin + "/" + exe)) << exe << " not built in " << bin;
+  const std::string mesh = std::string(VIEWTOUR_SHARED_DATASETS) + "/bag3d_multi_lod_10bldg/multi_lod.obj";
+  ASSERT_TRUE(fs::exists(mesh)) << mesh;
+  fs::path dir = TempDir() / "real_sorties";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  Files f{(dir / "viewpoints.h5").string(), (dir / "visibility.h5").string(), (dir / "graph.h5").string()};
+  const std::string surface = (dir / "surface.h5").string();
+  std::string out;
+  ASSERT_EQ(RunCommand(bin + "/viewtour-surface --mesh " + mesh + " --output " + surface +
+                           " --sample_spacing 2 --log_level warn", &out), 0) << out;
+  ASSERT_EQ(RunCommand(bin + "/viewtour-viewpoints --surface " + surface + " --output " + f.vp +
+                           " --viewpoint_spacing 16 --max_viewpoints 60 --log_level warn", &out), 0) << out;
+  ASSERT_EQ(RunCommand(bin + "/viewtour-visibility --surface " + surface + " --viewpoints " + f.vp +
+                           " --output " + f.vis + " --log_level warn", &out), 0) << out;
+  ASSERT_EQ(RunCommand(bin + "/viewtour-graph --surface " + surface + " --viewpoints " + f.vp +
+                           " --output " + f.graph + " --log_level warn", &out), 0) << out;
+  const std::string drone = " --hover_power_w 100 --photo_time_s 2 --battery_reserve 0.25";
+  const double hover = 100 * 2;
+  const std::string probe = (dir / "probe.h5").string();
+  ASSERT_EQ(RunCommand(Args(f) + " --solver greedy --battery_wh 0" + drone + " --log_level warn --output " + probe, &out), 0) << out;
+  const double e_unlimited = ReadSolution(probe).energy_j;
+  const double battery_wh = e_unlimited / 2.5 / (3600 * 0.75);
+  const double budget = battery_wh * 3600 * 0.75;
+  GraphData graph = ReadGraph(f.graph);
+  ViewpointsData vp = ReadViewpoints(f.vp);
+  std::vector<std::vector<double>> out_leg, back_leg;
+  for (uint32_t h : vp.homes) {
+    out_leg.push_back(PlainDijkstra(graph, h, false));
+    back_leg.push_back(PlainDijkstra(graph, h, true));
+  }
+  int multi = 0;
+  for (const char* solver : {"--solver greedy", "--solver ga --time_limit 3", "--solver ga --sortie_split posthoc --time_limit 2"}) {
+    const std::string sol = (dir / "sol.h5").string();
+    ASSERT_EQ(RunCommand(Args(f) + " " + solver + " --battery_wh " + std::to_string(battery_wh) + drone +
+                             " --log_level warn --output " + sol, &out), 0) << solver << ": " << out;
+    SolutionData d = ReadSolution(sol);
+    ASSERT_TRUE(d.feasible) << solver;
+    ASSERT_EQ(d.sortie_first.size(), d.num_sorties() + 1) << solver;
+    EXPECT_NEAR(d.battery_budget_j, budget, 1e-6 * budget);
+    std::map<uint32_t, int> photos;
+    for (uint32_t k : d.photo_viewpoint) ++photos[k];
+    double total = 0;
+    for (size_t q = 0; q < d.num_sorties(); ++q) {
+      size_t hi = std::find(vp.homes.begin(), vp.homes.end(), d.sortie_home[q]) - vp.homes.begin();
+      ASSERT_LT(hi, vp.homes.size()) << solver << ": sortie " << q << " home " << d.sortie_home[q];
+      const uint32_t a = d.sortie_first[q], b = d.sortie_first[q + 1] - 1;
+      double e = out_leg[hi][d.tour[a]] + back_leg[hi][d.tour[b]];
+      for (uint32_t i = a; i < b; ++i) e += GraphEdge(graph, d.tour[i], d.tour[i + 1]);
+      for (uint32_t i = a; i <= b; ++i) e += hover * photos[d.tour[i]];
+      EXPECT_LE(e, budget * (1 + 1e-9)) << solver << ": sortie " << q + 1;
+      EXPECT_NEAR(e, d.sortie_energy_j[q], 1e-6 * e) << solver << ": sortie " << q + 1;
+      total += e;
+    }
+    EXPECT_NEAR(total, d.energy_j, 1e-6 * total) << solver;
+    EXPECT_GE(static_cast<double>(d.num_sorties()), std::ceil(total / budget - 1e-9));
+    if (d.num_sorties() >= 2) ++multi;
+  }
+  EXPECT_EQ(multi, 3) << "the battery should need several sorties on every plan";
   fs::remove_all(dir);
 }
 

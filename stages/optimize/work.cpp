@@ -113,10 +113,26 @@ Individual Work::Export() const {
   ind.tour = tour_;
   ind.mask.resize(tour_.size());
   for (size_t i = 0; i < tour_.size(); ++i) ind.mask[i] = mask_[tour_[i]];
-  ind.fitness = Fitness();
   ind.deficit = deficit_;
   ind.penalized = Penalized();
+  ind.fitness = Fitness();
+  if (in_.limited() && h_.split_in_search) {
+    ind.fitness = SplitFitness();
+    double f = std::isfinite(ind.fitness) ? ind.fitness : 1e6;
+    ind.penalized += f - Fitness();
+  }
   return ind;
+}
+
+double Work::SplitFitness(SortieSplit* out) const {
+  if (!in_.limited()) return Fitness();
+  std::vector<int> photos_at(tour_.size());
+  for (size_t i = 0; i < tour_.size(); ++i) photos_at[i] = __builtin_popcountll(mask_[tour_[i]]);
+  SortieSplit split = SplitTour(in_, tour_, photos_at);
+  double f = split.ok ? viewtour::Fitness(in_, split.energy_j, coverage_, static_cast<double>(photos_))
+                      : std::numeric_limits<double>::infinity();
+  if (out) *out = std::move(split);
+  return f;
 }
 
 Solution Work::ToSolution() const {
@@ -130,10 +146,21 @@ Solution Work::ToSolution() const {
       s.photos.push_back({k, static_cast<uint16_t>(a)});
     }
   }
+  if (in_.limited()) {
+    SortieSplit split;
+    SplitFitness(&split);
+    if (split.ok) {
+      s.sortie_first = split.first;
+      s.sortie_home = split.home;
+    }
+  }
   return s;
 }
 
-double Work::Fitness() const { return viewtour::Fitness(in_, energy_, coverage_, static_cast<double>(photos_)); }
+double Work::Fitness() const {
+  const double e = in_.hover_j_per_photo > 0 ? energy_ + in_.hover_j_per_photo * static_cast<double>(photos_) : energy_;
+  return viewtour::Fitness(in_, e, coverage_, static_cast<double>(photos_));
+}
 
 double Work::Penalized() const {
   long long missing = deficit_;
@@ -308,6 +335,16 @@ double Work::CheapestInsertion(uint32_t k, size_t* position) const {
       if (delta < best - kEps || (delta <= best + kEps && p + 1 < best_pos)) {
         best = delta;
         best_pos = p + 1;
+      }
+    }
+    if (!std::isfinite(best) && in_.limited()) {
+      // No edge joins k to the tour: every position, with landings at a home where needed.
+      for (size_t p = 0; p < s; ++p) {
+        double delta = Edge(tour_[p], k) + Edge(k, tour_[(p + 1) % s]) - Edge(tour_[p], tour_[(p + 1) % s]);
+        if (delta < best - kEps) {
+          best = delta;
+          best_pos = p + 1;
+        }
       }
     }
   }

@@ -25,6 +25,9 @@ struct Helpers {
   std::vector<std::vector<uint32_t>> out_nbr;  // n: cheapest out-neighbours (usable), by energy
   std::vector<std::vector<uint32_t>> in_nbr;   // n: cheapest in-neighbours (usable)
   std::vector<uint32_t> usable_list;            // usable viewpoints
+  // Limited battery: rank individuals by the energy of their optimal sortie split (true, the
+  // joint search) or by the closed giant tour, split once at the end (false: post-hoc).
+  bool split_in_search = true;
   explicit Helpers(const Instance& instance, int neighbours);
 };
 
@@ -32,7 +35,7 @@ struct Helpers {
 struct Individual {
   std::vector<uint32_t> tour;
   std::vector<uint64_t> mask;
-  double fitness = 0;    // F
+  double fitness = 0;    // F (with a limited battery: of the optimal sortie split)
   double penalized = 0;  // F + a penalty per missing view (infeasible ones rank last)
   long long deficit = 0;
 };
@@ -57,8 +60,12 @@ class Work {
   void Rollback(size_t checkpoint);
   void ClearLog() { log_.clear(); }
 
-  // Figures.
+  // Figures. Fitness() is the running one the moves compare: the giant tour closed through the
+  // start (steps without an edge cost a landing and take-off at the best home) plus hover per
+  // photo; with an unlimited battery it is F exactly. SplitFitness() is F of the optimal sortie
+  // split (SplitTour), the one individuals are ranked by.
   double Fitness() const;
+  double SplitFitness(SortieSplit* split = nullptr) const;
   double Penalized() const;
   long long deficit() const { return deficit_; }
   double energy() const { return energy_; }
@@ -129,7 +136,7 @@ class Work {
   void InsertRaw(uint32_t k, size_t position, bool log);
   void EraseRaw(uint32_t k, bool log);
   void RebuildPositions();
-  double Edge(uint32_t i, uint32_t j) const { return in_.EdgeEnergy(i, j); }
+  double Edge(uint32_t i, uint32_t j) const { return in_.StepEnergy(i, j); }
   double BestAddScore(uint32_t pose) const;
   uint32_t BestDirection(uint32_t k) const;
   double RecomputeEnergy() const;

@@ -71,6 +71,8 @@ Work::Work(const Helpers& helpers) : h_(helpers), in_(*helpers.in) {
 }
 
 void Work::Load(const Individual& ind) {
+  for (uint32_t i : cut_set_) cut_next_[i] = UINT32_MAX;
+  cut_set_.clear();
   for (uint32_t k : touched_) mask_[k] = 0;
   for (uint32_t k : tour_) pos_[k] = -1;
   touched_.clear();
@@ -122,6 +124,32 @@ Individual Work::Export() const {
     ind.penalized += f - Fitness();
   }
   return ind;
+}
+
+double Work::CutEnergy(uint32_t i, uint32_t j) const {
+  double best = std::numeric_limits<double>::infinity();
+  for (size_t h = 0; h < in_.homes.size(); ++h) best = std::min(best, in_.leg_back[h][i] + in_.leg_out[h][j]);
+  return best;
+}
+
+void Work::UseSplitCuts() {
+  if (!in_.limited() || tour_.size() < 2) return;
+  SortieSplit split;
+  SplitFitness(&split);
+  if (!split.ok) return;
+  if (cut_next_.empty()) cut_next_.assign(in_.num_viewpoints, UINT32_MAX);
+  for (uint32_t i : cut_set_) cut_next_[i] = UINT32_MAX;
+  cut_set_.clear();
+  auto cut = [&](uint32_t i, uint32_t j) {
+    cut_next_[i] = j;
+    cut_set_.push_back(i);
+  };
+  const size_t s = tour_.size() - 1;
+  cut(0, tour_[1]);
+  for (size_t q = 1; q + 1 < split.first.size(); ++q) cut(tour_[split.first[q] - 1], tour_[split.first[q]]);
+  cut(tour_[s], 0);
+  energy_ = RecomputeEnergy();
+  log_.clear();
 }
 
 double Work::SplitFitness(SortieSplit* out) const {

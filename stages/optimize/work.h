@@ -120,6 +120,11 @@ class Work {
   // Drops redundant photos among `poses` when that lowers F (viewpoints left empty are removed).
   void DropRedundant(const std::vector<uint32_t>& poses);
 
+  // Limited battery, joint split: the steps where the current tour's optimal split cuts (and the
+  // legs from and to the start) cost a landing at the best home and a take-off in the running
+  // energy from now on, so the moves see the sorties' legs; cleared by Load. Clears the log.
+  void UseSplitCuts();
+
   const Helpers& helpers() const { return h_; }
   // Faster swap search (stamped overlap lists, unremovable photos skipped before scoring).
   // Same moves, same results; off only for the benchmark's ablation.
@@ -136,7 +141,10 @@ class Work {
   void InsertRaw(uint32_t k, size_t position, bool log);
   void EraseRaw(uint32_t k, bool log);
   void RebuildPositions();
-  double Edge(uint32_t i, uint32_t j) const { return in_.StepEnergy(i, j); }
+  double Edge(uint32_t i, uint32_t j) const {
+    return cut_next_.empty() || cut_next_[i] != j ? in_.StepEnergy(i, j) : CutEnergy(i, j);
+  }
+  double CutEnergy(uint32_t i, uint32_t j) const;
   double BestAddScore(uint32_t pose) const;
   uint32_t BestDirection(uint32_t k) const;
   double RecomputeEnergy() const;
@@ -156,6 +164,8 @@ class Work {
   std::vector<Entry> log_;
   std::vector<uint32_t> touched_;
   bool fast_swaps_ = true;
+  std::vector<uint32_t> cut_next_;  // n (limited battery): cut_next_[i] = j when i -> j is a cut
+  std::vector<uint32_t> cut_set_;   // the i with cut_next_[i] set
   std::vector<uint32_t> pose_stamp_;
   uint32_t stamp_ = 0;  // viewpoints with a nonzero mask (for Load resets)
 };

@@ -25,6 +25,7 @@ if(tinyxml2_FOUND AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/export_test.cpp)
   target_compile_definitions(export_test PRIVATE
     VIEWTOUR_SHARED_DATASETS="${VIEWTOUR_SHARED_DATASETS}"
     VIEWTOUR_EXPORT_EXE="$<TARGET_FILE:viewtour-export>"
+    VIEWTOUR_EXPORT_TESTDATA="${CMAKE_CURRENT_SOURCE_DIR}/testdata"
     VIEWTOUR_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
   add_dependencies(export_test viewtour-export)
   gtest_discover_tests(export_test DISCOVERY_TIMEOUT 60)

@@ -9,6 +9,7 @@
 #include <ctime>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <sstream>
 
 #include <spdlog/spdlog.h>
@@ -73,12 +74,7 @@ void AddExportOptions(Options& o) {
   o.AddJson("geo_origin", nullptr,
             "WGS84 position of the mesh file's own (0,0,0) for a local mesh: LAT,LON,ALT or "
             "{lat, lon, alt}; ignored when surface.h5 has a crs");
-  o.AddDouble("speed_m_s", 8.0, 0.1, 30.0, "cruise speed between waypoints (m/s)");
-  o.AddDouble("photo_time_s", 2.0, 0.0, 60.0, "hover time per photo: rotate, tilt, shoot (s)");
-  o.AddDouble("hover_power_w", 0.0, 0.0, 5000.0,
-              "power while hovering for photos, added to the tour energy (W; 0 = tour energy only)");
-  o.AddDouble("battery_wh", 77.0, 1.0, 10000.0, "battery capacity (Wh; Mavic 3E: 77)");
-  o.AddDouble("battery_reserve", 0.25, 0.0, 0.9, "fraction of each battery kept in reserve");
+  AddDroneOptions(o, DroneUse::kExport);
   o.AddString("firmware", "px4", {"px4", "ardupilot"}, "QGroundControl firmwareType (12 | 3)");
   o.AddInt("drone", 77, 0, 100000, "DJI droneEnumValue (77 Mavic 3E series, 60 M300, 89 M350)");
   o.AddInt("drone_sub", 0, 0, 100000, "DJI droneSubEnumValue");
@@ -97,13 +93,14 @@ ExportOptions ExportOptionsFrom(const Options& o) {
   ExportOptions e;
   const auto& geo = o.Get("geo_origin");
   if (!geo.is_null()) e.geo_origin = ParseGeoOrigin(geo.is_string() ? geo.get<std::string>() : geo.dump());
-  e.speed_m_s = o.GetDouble("speed_m_s");
-  e.photo_time_s = o.GetDouble("photo_time_s");
-  e.hover_power_w = o.GetDouble("hover_power_w");
-  e.battery_wh = o.GetDouble("battery_wh");
-  e.battery_reserve = o.GetDouble("battery_reserve");
+  e.drone = ResolveDrone(o);
+  if (e.drone.max_mission_items == 1 || e.drone.max_mission_items == 2) {
+    throw UsageError("--max_mission_items: " + std::to_string(e.drone.max_mission_items) +
+                     " is too small for a mission (takeoff, one waypoint, return), expected 0 "
+                     "(no limit) or at least 3");
+  }
   e.firmware = o.GetString("firmware");
-  e.drone = o.GetInt("drone");
+  e.dji_drone = o.GetInt("drone");
   e.drone_sub = o.GetInt("drone_sub");
   e.payload = o.GetInt("payload");
   e.rth_height_m = o.GetDouble("rth_height_m");
@@ -243,7 +240,7 @@ ExportResult RunExport(const ExportOptions& opt, const ExportInputs& in,
     }
   }
 
-  // 3. The flight, its takeoff point and headings.
+  // 3. The flight, the takeoff point of each sortie (the ground under its home) and headings.
   ExportContext ctx;
   ctx.options = &opt;
   ctx.surface = &surface;
@@ -254,37 +251,51 @@ ExportResult RunExport(const ExportOptions& opt, const ExportInputs& in,
   ctx.flight = BuildFlight(viewpoints, graph, solution, in.solution);
   ctx.epoch_s = EpochSeconds();
   Flight& flight = ctx.flight;
-  const auto start = flight.waypoints.front().local;
-  double ground_z = start[2];
-  if (surface.num_faces() > 0) {
-    RayScene scene(surface.vertices, surface.faces);
-    RayScene::Hit hit;
-    if (scene.Intersect(Eigen::Vector3d(start[0], start[1], start[2]), Eigen::Vector3d(0, 0, -1),
-                        0.0, 1e6, &hit)) {
-      ground_z = start[2] - hit.t;
-    } else {
-      // Nothing below the start: the lowest point of the mesh is the ground.
-      for (size_t i = 2; i < surface.vertices.size(); i += 3) {
-        ground_z = std::min(ground_z, surface.vertices[i]);
+  const auto& drone = opt.drone;
+  {
+    std::optional<RayScene> scene;
+    if (surface.num_faces() > 0) scene.emplace(surface.vertices, surface.faces);
+    double lowest = std::numeric_limits<double>::infinity();
+    for (size_t i = 2; i < surface.vertices.size(); i += 3) lowest = std::min(lowest, surface.vertices[i]);
+    for (auto& s : flight.sorties) {
+      const auto home = flight.waypoints[s.first_waypoint].local;
+      double ground_z = home[2];
+      RayScene::Hit hit;
+      if (scene && scene->Intersect(Eigen::Vector3d(home[0], home[1], home[2]),
+                                    Eigen::Vector3d(0, 0, -1), 0.0, 1e6, &hit)) {
+        ground_z = home[2] - hit.t;
+      } else if (scene) {
+        // Nothing below the home: the lowest point of the mesh is the ground.
+        ground_z = std::min(ground_z, lowest);
+      }
+      s.takeoff = {home[0], home[1], ground_z};
+      if (geo) {
+        Geodetic t = geo->ToWgs84(s.takeoff);
+        s.takeoff_lat_deg = t.lat_deg;
+        s.takeoff_lon_deg = t.lon_deg;
+        s.takeoff_alt_m = t.alt_m;
+      } else {
+        s.takeoff_alt_m = ground_z + surface.origin[2];
       }
     }
   }
-  flight.takeoff = {start[0], start[1], ground_z};
+  const FlightSortie& first_sortie = flight.sorties.front();
+  flight.takeoff = first_sortie.takeoff;
+  const auto start = flight.waypoints.front().local;
   ctx.georeferenced = geo.has_value();
+  ctx.takeoff_lat_deg = first_sortie.takeoff_lat_deg;
+  ctx.takeoff_lon_deg = first_sortie.takeoff_lon_deg;
+  ctx.takeoff_alt_m = first_sortie.takeoff_alt_m;
   if (geo) {
     ctx.georef_description = geo->description();
-    Geodetic t = geo->ToWgs84(flight.takeoff);
-    ctx.takeoff_lat_deg = t.lat_deg;
-    ctx.takeoff_lon_deg = t.lon_deg;
-    ctx.takeoff_alt_m = t.alt_m;
     ctx.grid_convergence_deg = geo->GridConvergenceDeg(start);
-  } else {
-    ctx.takeoff_alt_m = ground_z + surface.origin[2];
   }
   double max_height = 0;
+  std::vector<double> sortie_max_height(flight.sorties.size(), 0.0);
   for (auto& w : flight.waypoints) {
-    w.height_rel_m = w.local[2] - ground_z;
+    w.height_rel_m = w.local[2] - flight.sorties[w.sortie].takeoff[2];
     max_height = std::max(max_height, w.height_rel_m);
+    sortie_max_height[w.sortie] = std::max(sortie_max_height[w.sortie], w.height_rel_m);
     auto heading = [&](double yaw) {
       return geo ? geo->TrueHeadingDeg(w.local, yaw) : Wrap360(90.0 - yaw);
     };
@@ -311,13 +322,21 @@ ExportResult RunExport(const ExportOptions& opt, const ExportInputs& in,
       }
     }
   }
-  const double hover_s = static_cast<double>(flight.num_photos) * opt.photo_time_s;
-  const double cruise_s = flight.path_length_m / opt.speed_m_s;
+  const double hover_s = static_cast<double>(flight.num_photos) * drone.photo_time_s;
+  const double cruise_s = flight.path_length_m / drone.cruise_speed_m_s;
   const double tour_wh = flight.energy_j / 3600.0;
-  const double hover_wh = opt.hover_power_w * hover_s / 3600.0;
-  const double usable_wh = opt.battery_wh * (1.0 - opt.battery_reserve);
+  const double hover_wh = drone.hover_power_w * hover_s / 3600.0;
+  const double usable_wh = drone.battery_wh * (1.0 - drone.battery_reserve);
+  // The budget per sortie: the one the solution was planned with, else the drone's (SPEC 2.7).
+  const double budget_j = solution.battery_budget_j > 0 ? solution.battery_budget_j : drone.BudgetJ();
+  const size_t num_sorties = flight.sorties.size();
+  // Batteries: one per sortie when the plan has a budget; an unlimited single tour needs
+  // ceil(energy / usable) (it cannot be flown as one mission when that is above 1).
+  const long long batteries_min =
+      usable_wh > 0 ? std::max(1LL, static_cast<long long>(std::ceil((tour_wh + hover_wh) / usable_wh - 1e-9)))
+                    : 1LL;
   const long long batteries =
-      std::max(1LL, static_cast<long long>(std::ceil((tour_wh + hover_wh) / usable_wh - 1e-9)));
+      solution.battery_budget_j > 0 ? static_cast<long long>(num_sorties) : batteries_min;
   size_t photo_stops = 0, max_photos = 0;
   for (const auto& w : flight.waypoints) {
     if (!w.photos.empty()) ++photo_stops;
@@ -332,7 +351,10 @@ ExportResult RunExport(const ExportOptions& opt, const ExportInputs& in,
               {"w_c", solution.w_c},             {"w_p", solution.w_p},
               {"E_norm", solution.E_norm},       {"C_max", solution.C_max},
               {"P_norm", solution.P_norm},       {"seconds", RecordedSeconds(solution.seconds)},
-              {"generations", solution.history.size() / 4}};
+              {"generations", solution.history.size() / 4},
+              {"sorties", solution.num_sorties()},
+              {"battery_budget_j", solution.battery_budget_j},
+              {"hover_j_per_photo", solution.hover_j_per_photo}};
   if (solution.has_bound) {
     sol["bound"] = solution.bound;
     sol["gap"] = solution.gap;
@@ -344,6 +366,7 @@ ExportResult RunExport(const ExportOptions& opt, const ExportInputs& in,
                  {"photos", flight.num_photos},
                  {"photo_stops", photo_stops},
                  {"max_photos_at_one_stop", max_photos},
+                 {"sorties", num_sorties},
                  {"viewpoints", viewpoints.num_viewpoints()},
                  {"directions", viewpoints.num_directions()},
                  {"samples", surface.num_samples()},
@@ -354,16 +377,113 @@ ExportResult RunExport(const ExportOptions& opt, const ExportInputs& in,
              {"energy_wh", Round(tour_wh, 1000)},
              {"hover_energy_wh", Round(hover_wh, 1000)},
              {"total_energy_wh", Round(tour_wh + hover_wh, 1000)},
-             {"speed_m_s", opt.speed_m_s},
-             {"photo_time_s", opt.photo_time_s},
+             {"speed_m_s", drone.cruise_speed_m_s},
+             {"cruise_speed_m_s", drone.cruise_speed_m_s},
+             {"photo_time_s", drone.photo_time_s},
+             {"hover_power_w", drone.hover_power_w},
              {"cruise_time_s", Round(cruise_s, 10)},
              {"hover_time_s", Round(hover_s, 10)},
              {"flight_time_s", Round(cruise_s + hover_s, 10)},
              {"flight_time_min", Round((cruise_s + hover_s) / 60.0, 100)},
-             {"battery_wh", opt.battery_wh},
-             {"battery_reserve", opt.battery_reserve},
+             {"profile", drone.profile},
+             {"battery_wh", drone.battery_wh},
+             {"battery_reserve", drone.battery_reserve},
+             {"budget_j", Round(budget_j, 1000)},
+             {"budget_wh", Round(budget_j / 3600.0, 1000)},
+             {"max_mission_items", drone.max_mission_items},
              {"batteries", batteries},
+             {"batteries_min", batteries_min},
+             {"sorties", num_sorties},
+             {"legs", flight.legs_are_paths ? "cheapest paths from and to the homes"
+                                            : "graph edges from and to the home"},
              {"max_height_above_takeoff_m", Round(max_height, 100)}};
+  // One entry per sortie (docs/export.md, "summary.json sorties"); the files are added below.
+  json sorties = json::array();
+  double total_s = 0, max_battery_share = 0, max_budget_share = 0;
+  size_t over_budget = 0;
+  for (size_t k = 0; k < num_sorties; ++k) {
+    const FlightSortie& s = flight.sorties[k];
+    const double s_hover_s = static_cast<double>(s.photos) * drone.photo_time_s;
+    const double s_cruise_s = s.path_length_m / drone.cruise_speed_m_s;
+    const double s_hover_j = drone.hover_power_w * s_hover_s;
+    const double s_energy_j = s.energy_j + s_hover_j;
+    const auto& home = flight.waypoints[s.first_waypoint].local;
+    json e = {{"sortie", k + 1},
+              {"home", s.home_index},
+              {"home_viewpoint", s.home},
+              {"home_local", {Round(home[0], 1000), Round(home[1], 1000), Round(home[2], 1000)}},
+              {"takeoff_local", {Round(s.takeoff[0], 1000), Round(s.takeoff[1], 1000),
+                                 Round(s.takeoff[2], 1000)}},
+              {"takeoff_alt_m", Round(s.takeoff_alt_m, 1000)},
+              {"stops", s.stops},
+              {"photos", s.photos},
+              {"waypoints", s.end_waypoint - s.first_waypoint},
+              {"transit_waypoints", s.transit},
+              {"first_waypoint", s.first_waypoint},
+              {"last_waypoint", s.end_waypoint - 1},
+              {"length_m", Round(s.path_length_m, 1000)},
+              {"graph_length_m", Round(s.graph_length_m, 1000)},
+              {"legs_energy_j", Round(s.energy_j, 1000)},
+              {"out_leg_energy_j", Round(s.out_energy_j, 1000)},
+              {"back_leg_energy_j", Round(s.back_energy_j, 1000)},
+              {"hover_energy_j", Round(s_hover_j, 1000)},
+              {"energy_j", Round(s_energy_j, 1000)},
+              {"energy_wh", Round(s_energy_j / 3600.0, 1000)},
+              {"cruise_time_s", Round(s_cruise_s, 10)},
+              {"hover_time_s", Round(s_hover_s, 10)},
+              {"flight_time_s", Round(s_cruise_s + s_hover_s, 10)},
+              {"flight_time_min", Round((s_cruise_s + s_hover_s) / 60.0, 100)},
+              {"max_height_above_takeoff_m", Round(sortie_max_height[k], 100)}};
+    if (geo) {
+      e["home_lat_deg"] = Round(s.takeoff_lat_deg, 1e9);
+      e["home_lon_deg"] = Round(s.takeoff_lon_deg, 1e9);
+    } else {
+      e["home_lat_deg"] = nullptr;
+      e["home_lon_deg"] = nullptr;
+    }
+    if (drone.battery_wh > 0) {
+      double share = s_energy_j / (drone.battery_wh * 3600.0);
+      e["battery_share"] = Round(share, 1e6);
+      max_battery_share = std::max(max_battery_share, share);
+    } else {
+      e["battery_share"] = nullptr;
+    }
+    if (budget_j > 0) {
+      double share = s_energy_j / budget_j;
+      e["budget_share"] = Round(share, 1e6);
+      e["within_budget"] = s_energy_j <= budget_j * (1 + 1e-9);
+      if (s_energy_j > budget_j * (1 + 1e-9)) ++over_budget;
+      max_budget_share = std::max(max_budget_share, share);
+    } else {
+      e["budget_share"] = nullptr;
+      e["within_budget"] = true;
+    }
+    if (!std::isnan(s.recorded_energy_j)) {
+      e["solution_energy_j"] = Round(s.recorded_energy_j, 1000);
+      if (std::fabs(s.recorded_energy_j - s_energy_j) > 1e-6 * std::max(1.0, s_energy_j)) {
+        spdlog::warn("sortie {}: {:.1f} J here, {:.1f} J in solution.h5 (different drone "
+                     "options for export and optimize?)", k + 1, s_energy_j, s.recorded_energy_j);
+      }
+    }
+    e["files"] = json::object();
+    total_s += s_cruise_s + s_hover_s;
+    sorties.push_back(e);
+  }
+  if (over_budget > 0) {
+    spdlog::warn("{} of {} sortie(s) need more than the budget of {:.1f} Wh per battery: plan "
+                 "with the same drone options in optimize", over_budget, num_sorties, budget_j / 3600.0);
+  }
+  json sortie_totals = {{"sorties", num_sorties},
+                        {"batteries", batteries},
+                        {"batteries_min", batteries_min},
+                        {"energy_wh", Round(tour_wh + hover_wh, 1000)},
+                        {"length_m", Round(flight.path_length_m, 1000)},
+                        {"flight_time_s", Round(total_s, 10)},
+                        {"photos", flight.num_photos},
+                        {"budget_wh", Round(budget_j / 3600.0, 1000)},
+                        {"max_battery_share", Round(max_battery_share, 1e6)},
+                        {"max_budget_share", Round(max_budget_share, 1e6)},
+                        {"sorties_over_budget", over_budget}};
   json georef = {{"crs", surface.crs},
                  {"origin", {surface.origin[0], surface.origin[1], surface.origin[2]}},
                  {"method", geo ? geo->method() : std::string("none")},
@@ -403,9 +523,11 @@ ExportResult RunExport(const ExportOptions& opt, const ExportInputs& in,
   input_list.push_back(InputEntry("graph", in.graph));
   input_list.push_back(InputEntry("solution", in.solution));
   if (has_vis) input_list.push_back(InputEntry("visibility", in.visibility));
-  ctx.summary = {{"schema", "export_summary"}, {"schema_version", "1.0"},
+  ctx.summary = {{"schema", "export_summary"}, {"schema_version", "1.1"},
                  {"solution", sol},            {"counts", counts},
-                 {"flight", fl},               {"georef", georef},
+                 {"flight", fl},               {"sorties", sorties},
+                 {"sortie_totals", sortie_totals},
+                 {"georef", georef},
                  {"coverage", cov},            {"inputs", input_list},
                  {"params", params},           {"formats", opt.formats}};
 
@@ -417,13 +539,18 @@ ExportResult RunExport(const ExportOptions& opt, const ExportInputs& in,
     return std::find(opt.formats.begin(), opt.formats.end(), f) != opt.formats.end();
   };
   std::vector<std::string> files;
+  // Ground-station files, per sortie; their names go into summary.json's sorties too.
+  auto per_sortie = [&](const char* format, const std::vector<std::vector<std::string>>& names) {
+    for (size_t k = 0; k < names.size(); ++k) {
+      ctx.summary["sorties"][k]["files"][format] = names[k];
+      for (const auto& name : names[k]) files.push_back(name);
+    }
+  };
   if (wants("csv")) { WritePlanCsv(ctx, dir + "/plan.csv"); files.push_back("plan.csv"); }
-  if (wants("qgc_plan")) { WriteQgcPlan(ctx, dir + "/mission.plan"); files.push_back("mission.plan"); }
-  if (wants("qgc_wpl")) { WriteQgcWpl(ctx, dir + "/mission.waypoints"); files.push_back("mission.waypoints"); }
-  if (wants("dji_kmz")) { WriteDjiKmz(ctx, dir + "/mission.kmz"); files.push_back("mission.kmz"); }
-  if (wants("litchi")) {
-    for (const auto& name : WriteLitchi(ctx, dir)) files.push_back(name);
-  }
+  if (wants("qgc_plan")) per_sortie("qgc_plan", WriteQgcPlans(ctx, dir));
+  if (wants("qgc_wpl")) per_sortie("qgc_wpl", WriteQgcWpls(ctx, dir));
+  if (wants("dji_kmz")) per_sortie("dji_kmz", WriteDjiKmzs(ctx, dir));
+  if (wants("litchi")) per_sortie("litchi", WriteLitchi(ctx, dir));
   if (wants("kml")) { WriteKml(ctx, dir + "/flight.kml"); files.push_back("flight.kml"); }
   if (wants("geojson")) { WriteGeoJson(ctx, dir + "/flight.geojson"); files.push_back("flight.geojson"); }
   if (wants("ply")) { WriteScenePly(ctx, dir + "/scene.ply"); files.push_back("scene.ply"); }
@@ -438,9 +565,9 @@ ExportResult RunExport(const ExportOptions& opt, const ExportInputs& in,
     if (!out) throw Error(dir + "/summary.json: write failed");
   }
   staging.Commit();
-  spdlog::info("export: {} waypoints ({} transit), {} photos, {:.0f} m, {:.1f} Wh, {:.1f} min, "
-               "{} battery(ies) -> {}", flight.waypoints.size(), flight.num_transit,
-               flight.num_photos, flight.path_length_m, tour_wh + hover_wh,
+  spdlog::info("export: {} sortie(s), {} waypoints ({} transit), {} photos, {:.0f} m, {:.1f} Wh, "
+               "{:.1f} min, {} battery(ies) -> {}", num_sorties, flight.waypoints.size(),
+               flight.num_transit, flight.num_photos, flight.path_length_m, tour_wh + hover_wh,
                (cruise_s + hover_s) / 60.0, batteries, in.output);
   result.files = files;
   result.summary = ctx.summary;

@@ -11,6 +11,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "common/drone.h"
 #include "common/options.h"
 #include "stages/export/georef.h"
 
@@ -23,13 +24,11 @@ bool FormatIsGeographic(const std::string& format);
 
 struct ExportOptions {
   std::optional<GeoOrigin> geo_origin;  // WGS84 of the mesh file's (0,0,0), for a local mesh
-  double speed_m_s = 8.0;               // cruise speed between waypoints
-  double photo_time_s = 2.0;            // hover time per photo (rotate, tilt, shoot)
-  double hover_power_w = 0.0;           // added to the tour energy for the hover time
-  double battery_wh = 77.0;             // usable capacity per battery (Mavic 3E: 77 Wh)
-  double battery_reserve = 0.25;        // fraction kept in reserve on every battery
+  // The drone options of SPEC 2.7 (common/drone.h): cruise speed, photo stop time, hover power,
+  // battery, reserve, gimbal range, max_mission_items. Default: the default profile.
+  DroneParams drone = DroneProfiles().front().params;
   std::string firmware = "px4";         // px4 | ardupilot (QGC firmwareType 12 | 3)
-  long long drone = 77;                 // DJI droneEnumValue (77 Mavic 3E, 60 M300, 89 M350)
+  long long dji_drone = 77;             // option `drone`: DJI droneEnumValue (77 Mavic 3E, 60 M300, 89 M350)
   long long drone_sub = 0;              // DJI droneSubEnumValue
   long long payload = 66;               // DJI payloadEnumValue (66 Mavic 3E camera)
   double rth_height_m = 0;              // DJI/Litchi return height; 0 = highest waypoint + 10 m

@@ -326,12 +326,13 @@ void ExpectInDenHaag(double lat, double lon, const std::string& where) {
 }  // namespace
 
 TEST_F(ExportTest, WritesEveryFile) {
-  for (const char* f : {"plan.csv", "mission.plan", "mission.waypoints", "mission.kmz",
-                        "litchi_01.csv", "litchi_02.csv", "flight.kml", "flight.geojson",
+  for (const char* f : {"plan.csv", "mission_01.plan", "mission_01.waypoints", "mission_01.kmz",
+                        "litchi_01_1.csv", "litchi_01_2.csv", "flight.kml", "flight.geojson",
                         "scene.ply", "summary.json", "report.html"}) {
     EXPECT_TRUE(fs::is_regular_file(out_ / f)) << f;
   }
-  EXPECT_FALSE(fs::exists(out_ / "litchi_03.csv"));
+  EXPECT_FALSE(fs::exists(out_ / "litchi_01_3.csv"));
+  EXPECT_FALSE(fs::exists(out_ / "mission_02.plan"));
   // No temporary siblings left behind.
   for (const auto& e : fs::directory_iterator(root_)) {
     EXPECT_EQ(e.path().filename().string().find(".denhaag_out.tmp"), std::string::npos);
@@ -339,7 +340,7 @@ TEST_F(ExportTest, WritesEveryFile) {
 }
 
 TEST_F(ExportTest, QgcPlanFollowsFormatRules) {
-  json plan = json::parse(ReadText(out_ / "mission.plan"));
+  json plan = json::parse(ReadText(out_ / "mission_01.plan"));
   for (const char* k : {"fileType", "version", "groundStation", "mission", "geoFence", "rallyPoints"}) {
     ASSERT_TRUE(plan.contains(k)) << k;
   }
@@ -413,10 +414,10 @@ TEST_F(ExportTest, QgcPlanFollowsFormatRules) {
 }
 
 TEST_F(ExportTest, QgcWplHasTwelveFieldsAndHome) {
-  auto lines = Lines(ReadText(out_ / "mission.waypoints"));
+  auto lines = Lines(ReadText(out_ / "mission_01.waypoints"));
   ASSERT_GT(lines.size(), 2u);
   EXPECT_EQ(lines[0], "QGC WPL 110");
-  json plan = json::parse(ReadText(out_ / "mission.plan"));
+  json plan = json::parse(ReadText(out_ / "mission_01.plan"));
   EXPECT_EQ(lines.size(), plan["mission"]["items"].size() + 2);  // header + home + items
   size_t wp = 0, photos = 0;
   std::string last_pos;
@@ -476,7 +477,7 @@ void CollectText(const tinyxml2::XMLElement* e, const std::string& name,
 
 TEST_F(ExportTest, DjiKmzLayoutNamespacesAndCounts) {
   int err = 0;
-  zip_t* z = zip_open((out_ / "mission.kmz").c_str(), ZIP_RDONLY, &err);
+  zip_t* z = zip_open((out_ / "mission_01.kmz").c_str(), ZIP_RDONLY, &err);
   ASSERT_NE(z, nullptr);
   std::string tmpl = ZipEntry(z, "wpmz/template.kml");
   std::string lines = ZipEntry(z, "wpmz/waylines.wpml");
@@ -558,7 +559,7 @@ TEST_F(ExportTest, LitchiColumnsAndSplit) {
       "photo_timeinterval,photo_distinterval";
   ASSERT_EQ(Split(header, ',').size(), 46u);
   size_t rows = 0, photos = 0;
-  for (const char* name : {"litchi_01.csv", "litchi_02.csv"}) {
+  for (const char* name : {"litchi_01_1.csv", "litchi_01_2.csv"}) {
     auto lines = Lines(ReadText(out_ / name));
     ASSERT_FALSE(lines.empty());
     EXPECT_EQ(lines[0], header);
@@ -631,7 +632,13 @@ TEST_F(ExportTest, KmlIsLongitudeFirstWithCounts) {
   ASSERT_EQ(doc.LoadFile((out_ / "flight.kml").c_str()), tinyxml2::XML_SUCCESS);
   auto* kml = doc.RootElement();
   EXPECT_STREQ(kml->Attribute("xmlns"), "http://www.opengis.net/kml/2.2");
-  auto* document = kml->FirstChildElement("Document");
+  auto* top = kml->FirstChildElement("Document");
+  size_t sortie_folders = 0;
+  for (auto* e = top->FirstChildElement("Folder"); e; e = e->NextSiblingElement("Folder")) ++sortie_folders;
+  EXPECT_EQ(sortie_folders, 1u);  // one folder per sortie
+  auto* document = top->FirstChildElement("Folder");
+  ASSERT_NE(document, nullptr);
+  EXPECT_STREQ(document->FirstChildElement("name")->GetText(), "sortie 1");
   auto* line = document->FirstChildElement("Placemark")->FirstChildElement("LineString");
   ASSERT_NE(line, nullptr);
   EXPECT_STREQ(line->FirstChildElement("altitudeMode")->GetText(), "absolute");
@@ -687,12 +694,14 @@ TEST_F(ExportTest, GeoJsonCounts) {
 TEST_F(ExportTest, PlanCsvAndSummaryAgreeWithSolution) {
   auto lines = Lines(ReadText(out_ / "plan.csv"));
   auto head = Split(lines[0], ',');
-  ASSERT_EQ(head.size(), 13u);
+  ASSERT_EQ(head.size(), 14u);
+  EXPECT_EQ(head.back(), "sortie");
   std::set<std::string> waypoints;
   size_t photos = 0;
   for (size_t i = 1; i < lines.size(); ++i) {
     auto f = Split(lines[i], ',');
-    ASSERT_EQ(f.size(), 13u);
+    ASSERT_EQ(f.size(), 14u);
+    EXPECT_EQ(f[13], "1");
     waypoints.insert(f[0]);
     photos += f[11] == "1";
     ExpectInDenHaag(std::stod(f[6]), std::stod(f[7]), "plan.csv");
@@ -709,11 +718,27 @@ TEST_F(ExportTest, PlanCsvAndSummaryAgreeWithSolution) {
   EXPECT_NEAR(s["flight"]["energy_wh"].get<double>(), scene_->sol.energy_j / 3600, 1e-3);
   // The expanded path has the graph's lengths (closure edge = its path).
   EXPECT_NEAR(s["flight"]["length_m"].get<double>(), s["flight"]["graph_length_m"].get<double>(), 1e-2);
-  double t = s["flight"]["length_m"].get<double>() / 8.0 + 2.0 * scene_->expected_photos;
+  double t = s["flight"]["length_m"].get<double>() / 10.0 + 2.0 * scene_->expected_photos;
   EXPECT_NEAR(s["flight"]["flight_time_s"].get<double>(), t, 0.1);
   double usable = 77 * 0.75;
+  const double hover_wh = 77.0 * 60 / 38 * 2.0 * scene_->expected_photos / 3600;  // mavic3e
+  EXPECT_NEAR(s["flight"]["hover_energy_wh"].get<double>(), hover_wh, 1e-3);
   EXPECT_EQ(s["flight"]["batteries"].get<long long>(),
-            std::max(1LL, static_cast<long long>(std::ceil(scene_->sol.energy_j / 3600 / usable))));
+            std::max(1LL, static_cast<long long>(
+                              std::ceil((scene_->sol.energy_j / 3600 + hover_wh) / usable))));
+  // One sortie from the start, with every stop and photo.
+  ASSERT_EQ(s["sorties"].size(), 1u);
+  const json& k = s["sorties"][0];
+  EXPECT_EQ(k["sortie"], 1);
+  EXPECT_EQ(k["home"], 0);
+  EXPECT_EQ(k["stops"], scene_->sol.tour.size() - 1);
+  EXPECT_EQ(k["photos"], scene_->expected_photos);
+  EXPECT_NEAR(k["energy_wh"].get<double>(), scene_->sol.energy_j / 3600 + hover_wh, 1e-3);
+  EXPECT_NEAR(k["battery_share"].get<double>(), k["energy_wh"].get<double>() / 77, 1e-5);
+  EXPECT_NEAR(k["budget_share"].get<double>(), k["energy_wh"].get<double>() / usable, 1e-5);
+  EXPECT_EQ(k["files"]["qgc_plan"], json::array({"mission_01.plan"}));
+  EXPECT_EQ(k["files"]["litchi"], json::array({"litchi_01_1.csv", "litchi_01_2.csv"}));
+  EXPECT_EQ(s["sortie_totals"]["sorties"], 1);
   EXPECT_EQ(s["coverage"]["visibility_given"], true);
   ExpectInDenHaag(s["georef"]["takeoff_lat_deg"], s["georef"]["takeoff_lon_deg"], "summary");
   // The takeoff point is the ground under the start (z = 0 in the synthetic scene).
@@ -761,7 +786,7 @@ TEST(ExportRealTile, DenHaagPlanLandsInDenHaag) {
   Scene sc = MakeScene(root, "", {0, 0, 0}, 16, "", surface);
   ASSERT_EQ(sc.s.crs, "EPSG:7415");
   auto r = RunExport(ExportOptions{}, Inputs(sc, root / "out"));
-  json plan = json::parse(ReadText(root / "out" / "mission.plan"));
+  json plan = json::parse(ReadText(root / "out" / "mission_01.plan"));
   for (const json& it : plan["mission"]["items"]) {
     if (it["command"] == 16) ExpectInDenHaag(it["params"][4], it["params"][5], "real tile");
   }
@@ -885,7 +910,7 @@ TEST(ExportLocal, GeoOriginPlacesTheFlight) {
   ExportOptions opt;
   opt.geo_origin = GeoOrigin{47.3769, 8.5417, 408.0};
   auto r = RunExport(opt, Inputs(sc, root / "out", false));
-  json plan = json::parse(ReadText(root / "out" / "mission.plan"));
+  json plan = json::parse(ReadText(root / "out" / "mission_01.plan"));
   double lat = plan["mission"]["plannedHomePosition"][0], lon = plan["mission"]["plannedHomePosition"][1];
   // The start is at local (-60,-60), i.e. file coordinates (940, 1940) from the geo origin.
   EXPECT_NEAR((lat - 47.3769) * 111195, 1940, 15);
@@ -912,7 +937,7 @@ TEST(ExportBadInput, LocalMeshWithoutGeoOriginNeedsNonGeographicFormats) {
   auto r = RunExport(opt, Inputs(sc, root / "out"));
   EXPECT_TRUE(fs::exists(root / "out" / "plan.csv"));
   EXPECT_TRUE(fs::exists(root / "out" / "report.html"));
-  EXPECT_FALSE(fs::exists(root / "out" / "mission.plan"));
+  EXPECT_FALSE(fs::exists(root / "out" / "mission_01.plan"));
   fs::remove_all(root);
 }
 
@@ -946,11 +971,11 @@ TEST(ExportBadInput, SolutionFromAnotherInstanceLeavesTheOldFolder) {
     EXPECT_NE(std::string(e.what()).find("different"), std::string::npos) << e.what();
   }
   EXPECT_TRUE(fs::exists(root / "out" / "old.txt"));
-  EXPECT_FALSE(fs::exists(root / "out" / "mission.plan"));
+  EXPECT_FALSE(fs::exists(root / "out" / "mission_01.plan"));
   // A good run replaces the folder as a whole.
   RunExport(ExportOptions{}, Inputs(a, root / "out"));
   EXPECT_FALSE(fs::exists(root / "out" / "old.txt"));
-  EXPECT_TRUE(fs::exists(root / "out" / "mission.plan"));
+  EXPECT_TRUE(fs::exists(root / "out" / "mission_01.plan"));
   for (const auto& e : fs::directory_iterator(root)) {
     EXPECT_EQ(e.path().filename().string().find(".out."), std::string::npos) << e.path();
   }
@@ -986,8 +1011,8 @@ TEST(ExportExecutable, RunsAndMapsBadInputToExit3) {
                      a.surface + " --viewpoints " + a.viewpoints + " --graph " + a.graph +
                      " --visibility " + a.visibility;
   EXPECT_EQ(RunShell(base + " --solution " + a.solution + " --output " + (root / "ok").string() +
-                " --speed_m_s 10 --firmware ardupilot"), 0);
-  json plan = json::parse(ReadText(root / "ok" / "mission.plan"));
+                " --cruise_speed_m_s 10 --firmware ardupilot"), 0);
+  json plan = json::parse(ReadText(root / "ok" / "mission_01.plan"));
   EXPECT_EQ(plan["mission"]["firmwareType"], 3);
   // ArduPilot: one NAV_WAYPOINT per waypoint, turns inside a hover by CONDITION_YAW.
   std::map<int, size_t> count;
@@ -1077,7 +1102,7 @@ TEST(ExportEdgeCases, TourOfTheStartAlone) {
   EXPECT_EQ(r.summary["counts"]["photos"], 2);
   EXPECT_EQ(r.summary["counts"]["legs"], 0);
   EXPECT_EQ(r.summary["flight"]["energy_j"].get<double>(), 0.0);
-  json plan = json::parse(ReadText(root / "out" / "mission.plan"));
+  json plan = json::parse(ReadText(root / "out" / "mission_01.plan"));
   size_t shots = 0;
   for (const json& it : plan["mission"]["items"]) shots += it["command"] == 2000;
   EXPECT_EQ(shots, 2u);
@@ -1132,5 +1157,76 @@ TEST(ExportReport, ManySamplesAreBinnedOnTheMap) {
   size_t svgs = 0;
   for (size_t p = html.find("<svg"); p != std::string::npos; p = html.find("<svg", p + 1)) ++svgs;
   EXPECT_EQ(svgs, 4u);
+  fs::remove_all(root);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Sorties
+
+namespace {
+
+// Rewrites the scene's solution.h5 with `sol` (same inputs).
+void RewriteSolution(const Scene& sc, const SolutionData& sol) {
+  ArtifactHeader h;
+  h.producer = "export_test";
+  h.inputs = json::array({InputEntry("viewpoints", sc.viewpoints),
+                          InputEntry("visibility", sc.visibility), InputEntry("graph", sc.graph)});
+  WriteSolution(sc.solution, h, sol);
+}
+
+class EpochGuard {
+ public:
+  EpochGuard() {
+    const char* old = std::getenv("SOURCE_DATE_EPOCH");
+    had_ = old != nullptr;
+    if (old) saved_ = old;
+    setenv("SOURCE_DATE_EPOCH", "1700000000", 1);
+  }
+  ~EpochGuard() {
+    if (had_) setenv("SOURCE_DATE_EPOCH", saved_.c_str(), 1); else unsetenv("SOURCE_DATE_EPOCH");
+  }
+
+ private:
+  bool had_ = false;
+  std::string saved_;
+};
+
+}  // namespace
+
+// The mission files of a single tour are those viewtour-export 0.1.0 wrote (testdata/one_sortie:
+// mission.plan, mission.waypoints, litchi_01.csv and the KMZ's two entries, written by 0.1.0 at
+// its default speed of 8 m/s), both for a solution without /sorties and for one with a single
+// sortie from the start and no budget.
+TEST(ExportSorties, OneSortieMissionsAreUnchanged) {
+  fs::path root = fs::temp_directory_path() / ("viewtour_export_golden_" + std::to_string(getpid()));
+  fs::remove_all(root);
+  Scene sc = MakeScene(root, "EPSG:7415", kDenHaagOrigin, 12);
+  EpochGuard epoch;
+  ExportOptions opt;
+  opt.drone.cruise_speed_m_s = 8.0;
+  const fs::path golden = fs::path(VIEWTOUR_EXPORT_TESTDATA) / "one_sortie";
+  auto check = [&](const fs::path& out) {
+    EXPECT_EQ(ReadText(out / "mission_01.plan"), ReadText(golden / "mission.plan"));
+    EXPECT_EQ(ReadText(out / "mission_01.waypoints"), ReadText(golden / "mission.waypoints"));
+    EXPECT_EQ(ReadText(out / "litchi_01_1.csv"), ReadText(golden / "litchi_01.csv"));
+    EXPECT_FALSE(fs::exists(out / "litchi_01_2.csv"));
+    int err = 0;
+    zip_t* z = zip_open((out / "mission_01.kmz").c_str(), ZIP_RDONLY, &err);
+    ASSERT_NE(z, nullptr);
+    EXPECT_EQ(ZipEntry(z, "wpmz/template.kml"), ReadText(golden / "template.kml"));
+    EXPECT_EQ(ZipEntry(z, "wpmz/waylines.wpml"), ReadText(golden / "waylines.wpml"));
+    zip_close(z);
+  };
+  RunExport(opt, Inputs(sc, root / "old"));
+  check(root / "old");
+  SolutionData sol = sc.sol;
+  sol.sortie_first = {1, static_cast<uint32_t>(sol.tour.size())};
+  sol.sortie_home = {0};
+  sol.sortie_energy_j = {sol.energy_j};
+  RewriteSolution(sc, sol);
+  auto r = RunExport(opt, Inputs(sc, root / "one"));
+  check(root / "one");
+  EXPECT_EQ(r.summary["sorties"].size(), 1u);
+  EXPECT_NEAR(r.summary["sorties"][0]["solution_energy_j"].get<double>(), sol.energy_j, 1e-3);
   fs::remove_all(root);
 }

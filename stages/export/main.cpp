@@ -7,7 +7,7 @@ int main(int argc, char** argv) {
   Options options("export");
   AddExportOptions(options);
   AddCommonOptions(options);
-  StageInfo info{"viewtour-export", "0.1.0",
+  StageInfo info{"viewtour-export", "0.2.0",
                  "flight plans (QGC, DJI WPML, Litchi, KML, GeoJSON), scene.ply and report.html "
                  "from solution.h5"};
   return StageMain(argc, argv, info, options, [](const Options& o) {

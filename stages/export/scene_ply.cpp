@@ -1,6 +1,7 @@
 // scene.ply (ASCII, local frame): the mesh in grey, the flight path as edges through its
 // waypoints, and a camera frustum (apex + 4 corners, side triangles and outline edges) at every
-// photo pose; path and frusta coloured by flight order (blue → red).
+// photo pose; path and frusta coloured by flight order (blue → red) for one sortie, by sortie
+// (a distinct colour each, lighter towards its end) for several.
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -27,6 +28,20 @@ Rgb OrderColour(double t) {
   Rgb c;
   for (int k = 0; k < 3; ++k) c[k] = static_cast<int>(std::lround(stops[i][k] * (1 - f) + stops[i + 1][k] * f));
   return c;
+}
+
+// Colours of the sorties, in turn (Tableau 10).
+const Rgb kSortieColours[] = {{31, 119, 180}, {255, 127, 14}, {44, 160, 44}, {214, 39, 40},
+                              {148, 103, 189}, {140, 86, 75}, {227, 119, 194}, {127, 127, 127},
+                              {188, 189, 34}, {23, 190, 207}};
+
+// Sortie k's colour, blended towards white by up to 40% along the sortie (t in [0, 1]).
+Rgb SortieColour(size_t k, double t) {
+  const Rgb& c = kSortieColours[k % (sizeof(kSortieColours) / sizeof(kSortieColours[0]))];
+  t = std::max(0.0, std::min(1.0, t)) * 0.4;
+  Rgb out;
+  for (int i = 0; i < 3; ++i) out[i] = static_cast<int>(std::lround(c[i] + (255 - c[i]) * t));
+  return out;
 }
 
 Vec3 Cross(const Vec3& a, const Vec3& b) {
@@ -65,16 +80,29 @@ void WriteScenePly(const ExportContext& ctx, const std::string& path) {
     face_colour.push_back({180, 180, 180});
   }
   const uint32_t path_base = static_cast<uint32_t>(verts.size());
+  const auto& sorties = ctx.flight.sorties;
+  const bool by_sortie = sorties.size() > 1;
   const double last = std::max<size_t>(1, wps.size() - 1);
-  for (size_t i = 0; i < wps.size(); ++i) verts.push_back({wps[i].local, OrderColour(i / last)});
+  // Position of waypoint i within its sortie, in [0, 1].
+  auto along = [&](size_t i, double offset) {
+    const FlightSortie& s = sorties[wps[i].sortie];
+    double span = std::max<size_t>(1, s.end_waypoint - s.first_waypoint - 1);
+    return (i - s.first_waypoint + offset) / span;
+  };
+  auto path_colour = [&](size_t i, double offset) {
+    return by_sortie ? SortieColour(wps[i].sortie, along(i, offset)) : OrderColour((i + offset) / last);
+  };
+  for (size_t i = 0; i < wps.size(); ++i) verts.push_back({wps[i].local, path_colour(i, 0)});
   for (size_t i = 0; i + 1 < wps.size(); ++i) {
+    if (wps[i].sortie != wps[i + 1].sortie) continue;  // the next sortie starts anew at its home
     edges.push_back({path_base + static_cast<uint32_t>(i), path_base + static_cast<uint32_t>(i + 1)});
-    edge_colour.push_back(OrderColour((i + 0.5) / last));
+    edge_colour.push_back(path_colour(i, 0.5));
   }
   const double photo_last = std::max<size_t>(1, ctx.flight.num_photos - 1);
-  for (const auto& w : wps) {
+  for (size_t i = 0; i < wps.size(); ++i) {
+    const auto& w = wps[i];
     for (const auto& p : w.photos) {
-      Rgb c = OrderColour((p.sequence - 1) / photo_last);
+      Rgb c = by_sortie ? SortieColour(w.sortie, along(i, 0)) : OrderColour((p.sequence - 1) / photo_last);
       Vec3 d = {vp.directions[3 * p.direction], vp.directions[3 * p.direction + 1],
                 vp.directions[3 * p.direction + 2]};
       d = Normalized(d);
@@ -111,6 +139,9 @@ void WriteScenePly(const ExportContext& ctx, const std::string& path) {
   if (!out) throw Error(path + ": cannot create the file");
   out << "ply\nformat ascii 1.0\n"
       << "comment viewtour scene: mesh (grey), flight path (edges), camera frusta; local frame\n"
+      << (by_sortie ? "comment " + std::to_string(sorties.size()) +
+                          " sorties: path and frusta coloured by sortie\n"
+                    : std::string())
       << "comment path vertices " << path_base << ".." << path_base + wps.size() << " (exclusive)\n"
       << "element vertex " << verts.size() << "\n"
       << "property double x\nproperty double y\nproperty double z\n"

@@ -443,7 +443,7 @@ TEST_F(DemoTest, RealStagesRerunOnlyWhatChanged) {
   ExpectWords(opt, "demo", {"skipped", "skipped", "skipped", "skipped", "ran", "ran"});
   Result threads = Sh(base + " --set visibility.threads=1 --set surface.log_level=warn");
   ExpectWords(threads, "demo", kAllSkipped);
-  EXPECT_TRUE(fs::exists(work / "runs" / "demo" / "export" / "export" / "mission.plan"));
+  EXPECT_TRUE(fs::exists(work / "runs" / "demo" / "export" / "export" / "mission_01.plan"));
   fs::remove_all(work);
 }
 

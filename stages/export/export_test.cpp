@@ -3,6 +3,7 @@
 // with the solution in every format; report.html rendered in headless Chromium; bad input.
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -87,7 +88,8 @@ void AddQuad(SurfaceData& s, std::array<double, 3> a, std::array<double, 3> b,
 Scene MakeScene(const fs::path& dir, const std::string& crs, std::array<double, 3> origin,
                 int ring = 120, const std::string& tag = "",
                 const std::string& existing_surface = "",
-                std::array<double, 3> start = {-60, -60, 2}) {
+                std::array<double, 3> start = {-60, -60, 2},
+                const std::vector<std::array<double, 3>>& extra_homes = {}) {
   Scene sc;
   sc.dir = dir;
   fs::create_directories(dir);
@@ -144,6 +146,12 @@ Scene MakeScene(const fs::path& dir, const std::string& crs, std::array<double, 
   for (int i = 0; i < ring; ++i) {
     double a = 2 * kPi * i / ring;
     v.positions.insert(v.positions.end(), {40 * std::cos(a), 40 * std::sin(a), 18 + (i % 5)});
+  }
+  // Extra homes after the ring (SPEC 2.7), each linked both ways to its two horizontally
+  // nearest ring viewpoints.
+  for (const auto& home : extra_homes) {
+    v.homes.push_back(static_cast<uint32_t>(v.positions.size() / 3));
+    v.positions.insert(v.positions.end(), home.begin(), home.end());
   }
   for (size_t i = 0; i < v.positions.size(); ++i) v.positions[i] += shift[i % 3];
   v.mandatory = {0};
@@ -205,6 +213,18 @@ Scene MakeScene(const fs::path& dir, const std::string& crs, std::array<double, 
   link(0, 1);
   link(0, static_cast<uint32_t>(ring));
   edges[2][4] = {3};
+  for (size_t h = 1; h < v.homes.size(); ++h) {
+    const uint32_t home = v.homes[h];
+    std::vector<std::pair<double, uint32_t>> near;
+    for (uint32_t k = 1; k <= static_cast<uint32_t>(ring); ++k) {
+      double dx = v.positions[3 * k] - v.positions[3 * home];
+      double dy = v.positions[3 * k + 1] - v.positions[3 * home + 1];
+      near.push_back({dx * dx + dy * dy, k});
+    }
+    std::sort(near.begin(), near.end());
+    link(home, near[0].second);
+    link(home, near[1].second);
+  }
   GraphData& g = sc.g;
   g.src_ptr = {0};
   g.via_ptr = {0};
@@ -1025,6 +1045,11 @@ TEST(ExportExecutable, RunsAndMapsBadInputToExit3) {
   EXPECT_FALSE(fs::exists(root / "bad"));
   EXPECT_EQ(RunShell(base + " --solution " + a.solution + " --output " + (root / "bad").string() +
                 " --formats nonsense 2>/dev/null"), 2);
+  EXPECT_EQ(RunShell(base + " --solution " + a.solution + " --output " + (root / "bad").string() +
+                " --max_mission_items 2 2>/dev/null"), 2);
+  EXPECT_EQ(RunShell(base + " --solution " + a.solution + " --output " + (root / "bad").string() +
+                " --profile nonsense 2>/dev/null"), 2);
+  EXPECT_FALSE(fs::exists(root / "bad"));
   fs::remove_all(root);
 }
 
@@ -1229,4 +1254,440 @@ TEST(ExportSorties, OneSortieMissionsAreUnchanged) {
   EXPECT_EQ(r.summary["sorties"].size(), 1u);
   EXPECT_NEAR(r.summary["sorties"][0]["solution_energy_j"].get<double>(), sol.energy_j, 1e-3);
   fs::remove_all(root);
+}
+
+namespace {
+
+// Cheapest energy from a to b by Bellman-Ford over every edge (an independent recomputation of
+// the out and back legs).
+double CheapestEnergy(const GraphData& g, uint32_t a, uint32_t b) {
+  const size_t n = g.src_ptr.size() - 1;
+  std::vector<double> d(n, 1e300);
+  d[a] = 0;
+  for (size_t round = 0; round < n; ++round) {
+    bool changed = false;
+    for (uint32_t u = 0; u < n; ++u) {
+      for (uint64_t e = g.src_ptr[u]; e < g.src_ptr[u + 1]; ++e) {
+        if (d[u] + g.energy[e] < d[g.dst[e]] - 1e-12) {
+          d[g.dst[e]] = d[u] + g.energy[e];
+          changed = true;
+        }
+      }
+    }
+    if (!changed) break;
+  }
+  return d[b];
+}
+
+double EdgeEnergy(const GraphData& g, uint32_t a, uint32_t b) {
+  for (uint64_t e = g.src_ptr[a]; e < g.src_ptr[a + 1]; ++e)
+    if (g.dst[e] == b) return g.energy[e];
+  return 1e300;
+}
+
+// Three sorties over a ring of 60: two from the start, one from a home on the block's roof
+// (15 m, the roof at 12 m), with a budget, so out and back legs are cheapest paths.
+struct SortieScene {
+  Scene sc;
+  std::vector<double> energy_j;  // per sortie, recomputed independently (legs + hover)
+  std::vector<size_t> photos;    // per sortie
+  uint32_t roof_home = 0;
+};
+
+SortieScene MakeSortieScene(const fs::path& root) {
+  SortieScene ss;
+  ss.sc = MakeScene(root, "EPSG:7415", kDenHaagOrigin, 60, "", "", {-60, -60, 2}, {{6, 4, 15}});
+  Scene& sc = ss.sc;
+  ss.roof_home = sc.v.homes.at(1);
+  SolutionData& sol = sc.sol;
+  const uint32_t s = static_cast<uint32_t>(sol.tour.size());
+  sol.sortie_first = {1, 21, 41, s};
+  sol.sortie_home = {0, 0, ss.roof_home};
+  const double hover_j = ExportOptions{}.drone.HoverJPerPhoto();
+  sol.hover_j_per_photo = hover_j;
+  sol.battery_budget_j = 1e7;
+  sol.energy_j = 0;
+  std::map<uint32_t, size_t> photos_at;
+  for (uint32_t k : sol.photo_viewpoint) photos_at[k]++;
+  for (size_t k = 0; k < 3; ++k) {
+    const uint32_t home = sol.sortie_home[k];
+    double e = CheapestEnergy(sc.g, home, sol.tour[sol.sortie_first[k]]) +
+               CheapestEnergy(sc.g, sol.tour[sol.sortie_first[k + 1] - 1], home);
+    size_t photos = 0;
+    for (uint32_t p = sol.sortie_first[k]; p < sol.sortie_first[k + 1]; ++p) {
+      if (p + 1 < sol.sortie_first[k + 1]) e += EdgeEnergy(sc.g, sol.tour[p], sol.tour[p + 1]);
+      photos += photos_at[sol.tour[p]];
+    }
+    e += hover_j * static_cast<double>(photos);
+    ss.energy_j.push_back(e);
+    ss.photos.push_back(photos);
+    sol.energy_j += e;
+  }
+  sol.sortie_energy_j = ss.energy_j;
+  RewriteSolution(sc, sol);
+  return ss;
+}
+
+std::vector<std::string> Names(const json& list) {
+  std::vector<std::string> out;
+  for (const auto& n : list) out.push_back(n.get<std::string>());
+  return out;
+}
+
+}  // namespace
+
+TEST(ExportSorties, EveryFormatHoldsOneMissionPerSortie) {
+  fs::path root = fs::temp_directory_path() / ("viewtour_export_sorties_" + std::to_string(getpid()));
+  fs::remove_all(root);
+  SortieScene ss = MakeSortieScene(root / "in");
+  const Scene& sc = ss.sc;
+  const fs::path out = root / "out";
+  auto r = RunExport(ExportOptions{}, Inputs(sc, out));
+  const json& sum = r.summary;
+  ASSERT_EQ(sum["sorties"].size(), 3u);
+  EXPECT_EQ(sum["sortie_totals"]["sorties"], 3);
+  EXPECT_EQ(sum["flight"]["batteries"], 3);
+  EXPECT_FALSE(fs::exists(out / "mission.plan"));
+  EXPECT_FALSE(fs::exists(out / "mission_04.plan"));
+  EXPECT_EQ(sum.dump(), json::parse(ReadText(out / "summary.json")).dump());
+
+  size_t total_photos = 0;
+  int last_seq = 0;
+  for (size_t k = 0; k < 3; ++k) {
+    const json& e = sum["sorties"][k];
+    const std::string tag = "sortie " + std::to_string(k + 1);
+    EXPECT_EQ(e["sortie"], k + 1);
+    EXPECT_EQ(e["home"], k < 2 ? 0 : 1) << tag;
+    EXPECT_EQ(e["home_viewpoint"], sc.sol.sortie_home[k]) << tag;
+    EXPECT_EQ(e["photos"], ss.photos[k]) << tag;
+    EXPECT_EQ(e["stops"], sc.sol.sortie_first[k + 1] - sc.sol.sortie_first[k]) << tag;
+    EXPECT_NEAR(e["energy_j"].get<double>(), ss.energy_j[k], 1e-2) << tag;
+    EXPECT_NEAR(e["solution_energy_j"].get<double>(), ss.energy_j[k], 1e-2) << tag;
+    EXPECT_NEAR(e["battery_share"].get<double>(), ss.energy_j[k] / (77 * 3600.0), 1e-5) << tag;
+    EXPECT_NEAR(e["budget_share"].get<double>(), ss.energy_j[k] / 1e7, 1e-5) << tag;
+    double t = e["length_m"].get<double>() / 10.0 + 2.0 * ss.photos[k];
+    EXPECT_NEAR(e["flight_time_s"].get<double>(), t, 0.1) << tag;
+    ExpectInDenHaag(e["home_lat_deg"], e["home_lon_deg"], tag);
+    // The roof home takes off from the roof: heights are above it.
+    EXPECT_NEAR(e["takeoff_local"][2].get<double>(), k < 2 ? 0.0 : 12.0, 1e-6) << tag;
+    total_photos += e["photos"].get<size_t>();
+    const size_t waypoints = e["waypoints"];
+    const size_t photos = e["photos"];
+    // The later sorties' out legs fly over earlier stops: transit waypoints.
+    if (k == 1) EXPECT_GT(e["transit_waypoints"].get<size_t>(), 10u);
+
+    // QGC plan: takes off at its home, lands there; counts.
+    ASSERT_EQ(Names(e["files"]["qgc_plan"]), std::vector<std::string>{"mission_0" + std::to_string(k + 1) + ".plan"});
+    json plan = json::parse(ReadText(out / e["files"]["qgc_plan"][0].get<std::string>()));
+    for (const char* key : {"fileType", "version", "groundStation", "mission", "geoFence", "rallyPoints"}) {
+      ASSERT_TRUE(plan.contains(key)) << key;
+    }
+    const json& m = plan["mission"];
+    const json& items = m["items"];
+    EXPECT_NEAR(m["plannedHomePosition"][0].get<double>(), e["home_lat_deg"].get<double>(), 1e-8);
+    EXPECT_NEAR(m["plannedHomePosition"][1].get<double>(), e["home_lon_deg"].get<double>(), 1e-8);
+    EXPECT_NEAR(m["plannedHomePosition"][2].get<double>(), e["takeoff_alt_m"].get<double>(), 1e-3);
+    ASSERT_EQ(items.front()["command"], 22) << tag;
+    EXPECT_EQ(items.front()["params"][4], m["plannedHomePosition"][0]) << tag;
+    EXPECT_EQ(items.front()["params"][5], m["plannedHomePosition"][1]) << tag;
+    EXPECT_NEAR(items.front()["params"][6].get<double>(), k < 2 ? 2.0 : 3.0, 1e-9) << tag;
+    EXPECT_EQ(items.back()["command"], 20) << tag;
+    std::map<int, size_t> count;
+    size_t positions = 0;
+    std::vector<double> last_pos, first_pos;
+    for (const json& it : items) {
+      ASSERT_EQ(it["params"].size(), 7u);
+      int c = it["command"];
+      count[c]++;
+      if (c == 16) {
+        std::vector<double> pos = {it["params"][4], it["params"][5], it["params"][6]};
+        if (first_pos.empty()) first_pos = pos;
+        if (pos != last_pos) ++positions;
+        last_pos = pos;
+      }
+      if (c == 2000) {
+        EXPECT_EQ(it["params"][3].get<int>(), last_seq + 1);  // numbered over the whole plan
+        last_seq = it["params"][3];
+      }
+    }
+    EXPECT_EQ(first_pos, last_pos) << tag << ": the last waypoint is the home again";
+    EXPECT_NEAR(first_pos[0], e["home_lat_deg"].get<double>(), 1e-8);
+    EXPECT_EQ(count[22], 1u);
+    EXPECT_EQ(count[20], 1u);
+    EXPECT_EQ(positions, waypoints) << tag;
+    EXPECT_EQ(count[2000], photos) << tag;
+
+    // QGC WPL: the same items, home line at the sortie's home.
+    auto lines = Lines(ReadText(out / e["files"]["qgc_wpl"][0].get<std::string>()));
+    ASSERT_EQ(lines.size(), items.size() + 2);
+    auto home = Split(lines[1], '\t');
+    ASSERT_EQ(home.size(), 12u);
+    EXPECT_NEAR(std::stod(home[8]), e["home_lat_deg"].get<double>(), 1e-8);
+    for (size_t i = 2; i < lines.size(); ++i) {
+      auto f = Split(lines[i], '\t');
+      ASSERT_EQ(f.size(), 12u);
+      EXPECT_EQ(std::stoi(f[3]), items[i - 2]["command"].get<int>());
+    }
+
+    // DJI KMZ: placemarks, photos, heights above this sortie's takeoff.
+    int err = 0;
+    zip_t* z = zip_open((out / e["files"]["dji_kmz"][0].get<std::string>()).c_str(), ZIP_RDONLY, &err);
+    ASSERT_NE(z, nullptr);
+    std::string wl = ZipEntry(z, "wpmz/waylines.wpml");
+    std::string tmpl = ZipEntry(z, "wpmz/template.kml");
+    zip_close(z);
+    tinyxml2::XMLDocument tdoc;
+    ASSERT_EQ(tdoc.Parse(tmpl.c_str()), tinyxml2::XML_SUCCESS);
+    tinyxml2::XMLDocument doc;
+    ASSERT_EQ(doc.Parse(wl.c_str()), tinyxml2::XML_SUCCESS);
+    auto* folder = doc.RootElement()->FirstChildElement("Document")->FirstChildElement("Folder");
+    ASSERT_NE(folder, nullptr);
+    size_t placemarks = 0;
+    std::string first_height;
+    for (auto* p = folder->FirstChildElement("Placemark"); p; p = p->NextSiblingElement("Placemark")) {
+      EXPECT_EQ(std::stoul(p->FirstChildElement("wpml:index")->GetText()), placemarks);
+      if (placemarks == 0) first_height = p->FirstChildElement("wpml:executeHeight")->GetText();
+      ++placemarks;
+    }
+    EXPECT_EQ(placemarks, waypoints) << tag;
+    EXPECT_EQ(first_height, k < 2 ? "2.00" : "3.00") << tag;
+    std::vector<std::string> funcs;
+    CollectText(folder, "wpml:actionActuatorFunc", &funcs);
+    EXPECT_EQ(static_cast<size_t>(std::count(funcs.begin(), funcs.end(), "takePhoto")), photos);
+
+    // Litchi: one file (< 99 rows), one row per waypoint.
+    ASSERT_EQ(Names(e["files"]["litchi"]), std::vector<std::string>{"litchi_0" + std::to_string(k + 1) + "_1.csv"});
+    auto rows = Lines(ReadText(out / e["files"]["litchi"][0].get<std::string>()));
+    EXPECT_EQ(rows.size() - 1, waypoints);
+    size_t shots = 0;
+    for (size_t i = 1; i < rows.size(); ++i) {
+      auto f = Split(rows[i], ',');
+      ASSERT_EQ(f.size(), 46u);
+      for (int a = 0; a < 15; ++a) shots += f[8 + 2 * a] == "1";
+    }
+    EXPECT_EQ(shots, photos);
+    if (k == 2) EXPECT_EQ(Split(rows[1], ',')[2], "3.00");  // the roof home, 3 m above the roof
+  }
+  EXPECT_EQ(total_photos, sc.expected_photos);
+
+  // KML: a folder per sortie, each with its path.
+  tinyxml2::XMLDocument kml;
+  ASSERT_EQ(kml.LoadFile((out / "flight.kml").c_str()), tinyxml2::XML_SUCCESS);
+  size_t folders = 0;
+  for (auto* f = kml.RootElement()->FirstChildElement("Document")->FirstChildElement("Folder"); f;
+       f = f->NextSiblingElement("Folder")) {
+    EXPECT_EQ(std::string(f->FirstChildElement("name")->GetText()), "sortie " + std::to_string(folders + 1));
+    std::stringstream coords(
+        f->FirstChildElement("Placemark")->FirstChildElement("LineString")->FirstChildElement("coordinates")->GetText());
+    std::string tuple;
+    size_t tuples = 0;
+    while (coords >> tuple) ++tuples;
+    EXPECT_EQ(tuples, sum["sorties"][folders]["waypoints"].get<size_t>());
+    ++folders;
+  }
+  EXPECT_EQ(folders, 3u);
+
+  // GeoJSON: a sortie on every feature, one path per sortie.
+  json g = json::parse(ReadText(out / "flight.geojson"));
+  std::map<int, size_t> lines_of, points_of;
+  for (const json& f : g["features"]) {
+    ASSERT_TRUE(f["properties"].contains("sortie")) << f.dump();
+    int k = f["properties"]["sortie"];
+    if (f["geometry"]["type"] == "LineString") lines_of[k]++; else points_of[k]++;
+  }
+  for (int k = 1; k <= 3; ++k) {
+    EXPECT_EQ(lines_of[k], 1u);
+    EXPECT_EQ(points_of[k], sum["sorties"][k - 1]["waypoints"].get<size_t>());
+  }
+
+  // plan.csv: the sortie column agrees with the summary's waypoint ranges.
+  auto csv = Lines(ReadText(out / "plan.csv"));
+  for (size_t i = 1; i < csv.size(); ++i) {
+    auto f = Split(csv[i], ',');
+    ASSERT_EQ(f.size(), 14u);
+    size_t wp = std::stoul(f[0]);
+    int k = std::stoi(f[13]);
+    ASSERT_GE(k, 1);
+    ASSERT_LE(k, 3);
+    EXPECT_GE(wp, sum["sorties"][k - 1]["first_waypoint"].get<size_t>());
+    EXPECT_LE(wp, sum["sorties"][k - 1]["last_waypoint"].get<size_t>());
+  }
+
+  // scene.ply: no edge between two sorties; the sorties' path colours differ.
+  std::ifstream ply(out / "scene.ply");
+  std::string line;
+  std::map<std::string, size_t> elements;
+  bool comment = false;
+  while (std::getline(ply, line) && line != "end_header") {
+    std::stringstream l(line);
+    std::string word, name;
+    size_t n;
+    l >> word;
+    if (word == "element") { l >> name >> n; elements[name] = n; }
+    if (line.find("3 sorties: path and frusta coloured by sortie") != std::string::npos) comment = true;
+  }
+  EXPECT_TRUE(comment);
+  const size_t wp = sum["counts"]["waypoints"];
+  EXPECT_EQ(elements["edge"], wp - 3 + 8 * sc.expected_photos);
+  std::vector<std::string> colours;
+  const size_t base = sc.s.num_vertices();
+  for (size_t i = 0; i < base + wp && std::getline(ply, line); ++i) {
+    if (i < base) continue;
+    auto f = Split(line, ' ');
+    colours.push_back(f[3] + " " + f[4] + " " + f[5]);
+  }
+  ASSERT_EQ(colours.size(), wp);
+  const size_t first2 = sum["sorties"][1]["first_waypoint"], first3 = sum["sorties"][2]["first_waypoint"];
+  EXPECT_NE(colours[0], colours[first2]);
+  EXPECT_NE(colours[first2], colours[first3]);
+  fs::remove_all(root);
+}
+
+TEST(ExportSorties, MaxMissionItemsSplitsSortiesIntoParts) {
+  fs::path root = fs::temp_directory_path() / ("viewtour_export_parts_" + std::to_string(getpid()));
+  fs::remove_all(root);
+  SortieScene ss = MakeSortieScene(root / "in");
+  auto whole = RunExport(ExportOptions{}, Inputs(ss.sc, root / "whole"));
+  ExportOptions opt;
+  opt.drone.max_mission_items = 25;
+  auto r = RunExport(opt, Inputs(ss.sc, root / "parts"));
+  for (size_t k = 0; k < 3; ++k) {
+    const json& e = r.summary["sorties"][k];
+    const std::string tag = "sortie " + std::to_string(k + 1);
+    // QGC: every part within the limit; the first takes off, the last lands; together they are
+    // the sortie's unsplit mission.
+    auto plans = Names(e["files"]["qgc_plan"]);
+    ASSERT_GT(plans.size(), 1u) << tag;
+    json joined = json::array();
+    for (size_t p = 0; p < plans.size(); ++p) {
+      std::string number = std::to_string(p + 1);
+      number.insert(0, std::to_string(plans.size()).size() - number.size(), '0');
+      EXPECT_EQ(plans[p], "mission_0" + std::to_string(k + 1) + "_" + number + ".plan");
+      json plan = json::parse(ReadText(root / "parts" / plans[p]));
+      const json& items = plan["mission"]["items"];
+      EXPECT_LE(items.size(), 25u) << plans[p];
+      EXPECT_EQ(items.front()["command"] == 22, p == 0) << plans[p];
+      EXPECT_EQ(items.back()["command"] == 20, p + 1 == plans.size()) << plans[p];
+      EXPECT_NEAR(plan["mission"]["plannedHomePosition"][0].get<double>(), e["home_lat_deg"].get<double>(), 1e-8);
+      for (const json& it : items) {
+        json copy = it;
+        copy.erase("doJumpId");
+        joined.push_back(copy);
+      }
+      auto wpl = Lines(ReadText(root / "parts" / Names(e["files"]["qgc_wpl"])[p]));
+      EXPECT_EQ(wpl.size(), items.size() + 2);
+    }
+    json unsplit = json::parse(ReadText(root / "whole" / ("mission_0" + std::to_string(k + 1) + ".plan")));
+    json expected = json::array();
+    for (json it : unsplit["mission"]["items"]) {
+      it.erase("doJumpId");
+      expected.push_back(it);
+    }
+    EXPECT_EQ(joined, expected) << tag;
+    // DJI and Litchi: parts of at most 25 waypoints that together hold the sortie.
+    size_t placemarks = 0;
+    for (const auto& name : Names(e["files"]["dji_kmz"])) {
+      int err = 0;
+      zip_t* z = zip_open((root / "parts" / name).c_str(), ZIP_RDONLY, &err);
+      ASSERT_NE(z, nullptr) << name;
+      std::string wl = ZipEntry(z, "wpmz/waylines.wpml");
+      zip_close(z);
+      tinyxml2::XMLDocument doc;
+      ASSERT_EQ(doc.Parse(wl.c_str()), tinyxml2::XML_SUCCESS);
+      auto* folder = doc.RootElement()->FirstChildElement("Document")->FirstChildElement("Folder");
+      size_t n = 0;
+      for (auto* p = folder->FirstChildElement("Placemark"); p; p = p->NextSiblingElement("Placemark")) ++n;
+      EXPECT_LE(n, 25u) << name;
+      EXPECT_GE(n, 2u) << name;
+      placemarks += n;
+    }
+    EXPECT_EQ(placemarks, e["waypoints"].get<size_t>()) << tag;
+    size_t rows = 0;
+    for (const auto& name : Names(e["files"]["litchi"])) {
+      auto lines = Lines(ReadText(root / "parts" / name));
+      EXPECT_LE(lines.size() - 1, 25u) << name;
+      rows += lines.size() - 1;
+    }
+    EXPECT_EQ(rows, e["waypoints"].get<size_t>()) << tag;
+  }
+  // Every file the summary names exists, and nothing else.
+  size_t on_disk = 0;
+  for (const auto& f : fs::directory_iterator(root / "parts")) {
+    (void)f;
+    ++on_disk;
+  }
+  EXPECT_EQ(on_disk, r.summary["files"].size());
+  // A hover that cannot fit in one file is refused before anything is written.
+  opt.drone.max_mission_items = 5;
+  EXPECT_THROW(RunExport(opt, Inputs(ss.sc, root / "tiny")), UsageError);
+  EXPECT_FALSE(fs::exists(root / "tiny"));
+  fs::remove_all(root);
+}
+
+TEST(ExportSorties, BadSortiesAreInputErrors) {
+  fs::path root = fs::temp_directory_path() / ("viewtour_export_badsort_" + std::to_string(getpid()));
+  fs::remove_all(root);
+  Scene sc = MakeScene(root, "EPSG:7415", kDenHaagOrigin, 12);
+  auto expect_error = [&](SolutionData sol, const std::string& words) {
+    try {
+      BuildFlight(sc.v, sc.g, sol, "solution.h5");
+      FAIL() << "expected an error about " << words;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(words), std::string::npos) << e.what();
+    }
+  };
+  SolutionData sol = sc.sol;
+  const uint32_t s = static_cast<uint32_t>(sol.tour.size());
+  sol.sortie_first = {1, 5, s};
+  sol.sortie_home = {0, 7};  // 7 is no home
+  sol.battery_budget_j = 1e6;
+  expect_error(sol, "not a home");
+  sol.sortie_home = {0, 0};
+  sol.sortie_first = {1, 5, 5, s};
+  expect_error(sol, "entries");
+  sol.sortie_home = {0, 0, 0};
+  expect_error(sol, "no stops");
+  sol.sortie_first = {1, 5, s - 1};
+  sol.sortie_home = {0, 0};
+  expect_error(sol, "expected 1 to");
+  // Without a budget the legs from and back to the home must be graph edges.
+  sol.sortie_first = {1, 5, s};
+  sol.battery_budget_j = 0;
+  expect_error(sol, "not an edge");
+  sol.battery_budget_j = 1e6;
+  EXPECT_NO_THROW(BuildFlight(sc.v, sc.g, sol, "solution.h5"));
+  fs::remove_all(root);
+}
+
+TEST(CheapestPath, PrefersFewerEdgesOnTiesAndSkipsDroppedViewpoints) {
+  // 0 -> 1 -> 2 costs 1 + 1, 0 -> 2 costs 2: the direct edge wins the tie. 0 -> 3 -> 4 (1 + 1)
+  // and 0 -> 2 -> 4 (2 + 5): 3 is dropped, so the path goes through 2.
+  GraphData g;
+  std::vector<std::vector<std::pair<uint32_t, double>>> out = {
+      {{1, 1}, {2, 2}, {3, 1}}, {{2, 1}}, {{4, 5}}, {{4, 1}}, {}};
+  g.src_ptr = {0};
+  for (const auto& list : out) {
+    for (auto [d, e] : list) {
+      g.dst.push_back(d);
+      g.energy.push_back(e);
+      g.length.push_back(e);
+    }
+    g.src_ptr.push_back(g.dst.size());
+  }
+  g.kept = {1, 1, 1, 1, 1};
+  auto p = CheapestPathEdges(g, 0, 2);
+  ASSERT_TRUE(p.has_value());
+  ASSERT_EQ(p->size(), 1u);
+  EXPECT_EQ(g.dst[(*p)[0]], 2u);
+  auto q = CheapestPathEdges(g, 0, 4);
+  ASSERT_TRUE(q.has_value());
+  EXPECT_EQ(q->size(), 2u);
+  EXPECT_EQ(g.dst[(*q)[0]], 3u);
+  g.kept[3] = 0;
+  q = CheapestPathEdges(g, 0, 4);
+  ASSERT_TRUE(q.has_value());
+  ASSERT_EQ(q->size(), 2u);
+  EXPECT_EQ(g.dst[(*q)[0]], 2u);
+  EXPECT_FALSE(CheapestPathEdges(g, 4, 0).has_value());
+  EXPECT_TRUE(CheapestPathEdges(g, 1, 1)->empty());
 }

@@ -13,10 +13,8 @@ if(CCACHE_PROGRAM)
   set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
 endif()
 
-# Where the third-party meshes live (read-only, never copied into the repository).
-set(VIEWTOUR_SHARED_DATASETS "${CMAKE_SOURCE_DIR}/../shared/datasets" CACHE PATH
-    "Folder with the third-party meshes used by tests and benchmarks")
-get_filename_component(VIEWTOUR_SHARED_DATASETS "${VIEWTOUR_SHARED_DATASETS}" ABSOLUTE)
+# The real meshes tests and benchmarks read, carried by the repository (datasets/README.md).
+set(VIEWTOUR_DATASETS_DIR "${CMAKE_SOURCE_DIR}/datasets")
 
 find_package(Threads REQUIRED)
 find_package(PkgConfig REQUIRED)

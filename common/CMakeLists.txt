@@ -14,7 +14,5 @@ file(GLOB common_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
 if(common_tests)
   add_executable(common_test ${common_tests})
   target_link_libraries(common_test PRIVATE viewtour_common GTest::gtest_main ${HDF5_C_LIBRARIES})
-  target_compile_definitions(common_test PRIVATE
-    VIEWTOUR_SHARED_DATASETS="${VIEWTOUR_SHARED_DATASETS}")
   gtest_discover_tests(common_test DISCOVERY_TIMEOUT 60)
 endif()

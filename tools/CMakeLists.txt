@@ -15,10 +15,6 @@ target_compile_definitions(runner_test PRIVATE
   VIEWTOUR_EXE="$<TARGET_FILE:viewtour>"
   VIEWTOUR_BIN_DIR="$<TARGET_FILE_DIR:viewtour>"
   VIEWTOUR_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
-  VIEWTOUR_SHARED_DATASETS="${VIEWTOUR_SHARED_DATASETS}"
   FAKE_STAGE_SCRIPT="${CMAKE_CURRENT_SOURCE_DIR}/runner/testdata/fake_stage.sh")
 gtest_discover_tests(runner_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
 
-# The runner against a real one-node Slurm (skipped, exit 77, when slurm/munge are absent).
-add_test(NAME runner_slurm COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/slurm-test $<TARGET_FILE:viewtour>)
-set_tests_properties(runner_slurm PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600 RUN_SERIAL TRUE)

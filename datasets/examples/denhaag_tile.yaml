@@ -1,9 +1,8 @@
 # The Den Haag tile (844 LoD2 buildings + TIN terrain, 787 x 672 m, 41k triangles, EPSG:7415)
-# from ../shared/datasets (Den Haag open data via dtcc-core, MIT; see its SOURCE.txt), with the
-# project's default city-tile options. Used by tools/bench-pipeline.
+# in datasets/denhaag_tile01_lod2_terrain (Den Haag open data via dtcc-core, MIT; see its
+# SOURCE.txt), with the project's default city-tile options. Used by tools/bench-pipeline.
 #   viewtour run datasets/examples/denhaag_tile.yaml
-# Paths are relative to this file: ../../../shared/datasets is the shared folder beside the
-# repository (the default VIEWTOUR_SHARED_DATASETS).
+# Paths are relative to this file.
 workdir: ../../work/denhaag
 
 camera:            # 1-inch 20 MP survey camera (SPEC 2.2 default)
@@ -16,7 +15,7 @@ camera:            # 1-inch 20 MP survey camera (SPEC 2.2 default)
 datasets:
   - name: denhaag_tile01
     # CityJSON keeps the CRS (EPSG:7415), so exports are geo-referenced without geo_origin.
-    mesh: ../../../shared/datasets/denhaag_tile01_lod2_terrain/DenHaag_01.city.json
+    mesh: ../denhaag_tile01_lod2_terrain/DenHaag_01.city.json
 
 # City-tile options: coarser than the single-building defaults so that a 0.5 km^2 tile plans in
 # a few minutes on 2 cores (tools/bench-pipeline prints the figures).

@@ -23,7 +23,7 @@ if(tinyxml2_FOUND AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/export_test.cpp)
   target_link_libraries(export_test PRIVATE viewtour_export_lib GTest::gtest_main PROJ::proj
                         PkgConfig::LIBZIP tinyxml2::tinyxml2)
   target_compile_definitions(export_test PRIVATE
-    VIEWTOUR_SHARED_DATASETS="${VIEWTOUR_SHARED_DATASETS}"
+    VIEWTOUR_DATASETS_DIR="${VIEWTOUR_DATASETS_DIR}"
     VIEWTOUR_EXPORT_EXE="$<TARGET_FILE:viewtour-export>"
     VIEWTOUR_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
   add_dependencies(export_test viewtour-export)

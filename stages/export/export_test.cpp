@@ -747,11 +747,10 @@ TEST(ExportRealTile, DenHaagPlanLandsInDenHaag) {
   // The surface stage built beside this test, or the one named by VIEWTOUR_SURFACE_EXE.
   fs::path surface_exe = fs::path(VIEWTOUR_BIN_DIR) / "viewtour-surface";
   if (const char* env = std::getenv("VIEWTOUR_SURFACE_EXE")) surface_exe = env;
-  const fs::path tile = fs::path(VIEWTOUR_SHARED_DATASETS) / "denhaag_tile01_lod2_terrain" /
+  const fs::path tile = fs::path(VIEWTOUR_DATASETS_DIR) / "denhaag_tile01_lod2_terrain" /
                         "DenHaag_01.city.json";
-  if (!fs::exists(surface_exe) || !fs::exists(tile)) {
-    GTEST_SKIP() << "viewtour-surface or the Den Haag tile is not available";
-  }
+  ASSERT_TRUE(fs::exists(tile)) << "missing dataset " << tile << " (datasets/ is part of the repository)";
+  if (!fs::exists(surface_exe)) GTEST_SKIP() << "viewtour-surface is not built in " << surface_exe.parent_path();
   fs::path root = fs::temp_directory_path() / ("viewtour_export_real_" + std::to_string(getpid()));
   fs::remove_all(root);
   fs::create_directories(root);

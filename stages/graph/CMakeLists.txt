@@ -16,7 +16,6 @@ if(graph_tests)
   add_executable(graph_test ${graph_tests})
   target_link_libraries(graph_test PRIVATE viewtour_graph_lib GTest::gtest_main)
   target_compile_definitions(graph_test PRIVATE
-    VIEWTOUR_SHARED_DATASETS="${VIEWTOUR_SHARED_DATASETS}"
     VIEWTOUR_GRAPH_EXE="$<TARGET_FILE:viewtour-graph>")
   add_dependencies(graph_test viewtour-graph)
   gtest_discover_tests(graph_test DISCOVERY_TIMEOUT 60)

@@ -14,7 +14,6 @@ if(test_sources)
   add_executable(optimize_test ${test_sources})
   target_link_libraries(optimize_test PRIVATE viewtour_optimize_lib GTest::gtest_main)
   target_compile_definitions(optimize_test PRIVATE
-    VIEWTOUR_SHARED_DATASETS="${VIEWTOUR_SHARED_DATASETS}"
     VIEWTOUR_OPTIMIZE_EXE="$<TARGET_FILE:viewtour-optimize>"
     VIEWTOUR_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}"
     VIEWTOUR_OPTIMIZE_TESTDATA="${CMAKE_CURRENT_SOURCE_DIR}/testdata")

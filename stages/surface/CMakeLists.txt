@@ -17,7 +17,6 @@ if(surface_tests)
   add_executable(surface_test ${surface_tests})
   target_link_libraries(surface_test PRIVATE viewtour_surface_lib GTest::gtest_main)
   target_compile_definitions(surface_test PRIVATE
-    VIEWTOUR_SHARED_DATASETS="${VIEWTOUR_SHARED_DATASETS}"
     VIEWTOUR_DEMO_DIR="${CMAKE_SOURCE_DIR}/datasets/demo"
     SURFACE_EXE="$<TARGET_FILE:viewtour-surface>")
   add_dependencies(surface_test viewtour-surface)

@@ -10,6 +10,5 @@ target_link_libraries(viewtour-viewpoints PRIVATE viewtour_viewpoints_lib)
 add_executable(viewpoints_test viewpoints_test.cpp)
 target_link_libraries(viewpoints_test PRIVATE viewtour_viewpoints_lib GTest::gtest_main)
 target_compile_definitions(viewpoints_test PRIVATE
-  VIEWTOUR_SHARED_DATASETS="${VIEWTOUR_SHARED_DATASETS}"
   VIEWPOINTS_EXE="$<TARGET_FILE:viewtour-viewpoints>")
 gtest_discover_tests(viewpoints_test DISCOVERY_TIMEOUT 60)

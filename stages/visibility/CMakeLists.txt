@@ -18,6 +18,6 @@ target_link_libraries(quality-report PRIVATE viewtour_common)
 add_executable(visibility_test visibility_test.cpp)
 target_link_libraries(visibility_test PRIVATE viewtour_visibility_lib GTest::gtest_main)
 target_compile_definitions(visibility_test PRIVATE
-  VIEWTOUR_SHARED_DATASETS="${VIEWTOUR_SHARED_DATASETS}"
+  VIEWTOUR_DATASETS_DIR="${VIEWTOUR_DATASETS_DIR}"
   VISIBILITY_EXE="$<TARGET_FILE:viewtour-visibility>")
 gtest_discover_tests(visibility_test DISCOVERY_TIMEOUT 60)

@@ -244,8 +244,8 @@ bool SegmentHitsTriangle(const Eigen::Vector3d& o, const Eigen::Vector3d& d, con
 }  // namespace
 
 TEST(Visibility, BruteForceAgreesOnARealMesh) {
-  std::string path = std::string(VIEWTOUR_SHARED_DATASETS) + "/ingolstadt_lod3_buildings/4018150a.obj";
-  if (!fs::exists(path)) GTEST_SKIP() << "no shared dataset " << path;
+  std::string path = std::string(VIEWTOUR_DATASETS_DIR) + "/ingolstadt_lod3_buildings/4018150a.obj";
+  ASSERT_TRUE(fs::exists(path)) << "missing dataset " << path << " (datasets/ is part of the repository)";
   SurfaceData s = LoadObj(path);
   ASSERT_GT(s.num_faces(), 3000u);
   std::mt19937_64 rng(7);

@@ -1,6 +1,6 @@
 // Tests of the runner `viewtour` as a process, against fake stages (testdata/fake_stage.sh:
 // same --describe contract, outputs that depend only on options and input bytes) for the cache
-// logic, and against the real stages on the demo scene when they are built.
+// logic. The runner against the real stages: tests/end_to_end_test.cpp.
 #include <signal.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
@@ -409,77 +409,6 @@ TEST_F(RunnerTest, SlurmScriptWritesOneJobPerStaleStageWithAfterokDependencies) 
   ASSERT_EQ(forced.rc, 0) << forced.out;
   std::string surface = Read(dir_ / "jobs2" / "a.surface.sbatch");
   EXPECT_NE(surface.find("--stage surface --force surface --threads"), std::string::npos) << surface;
-}
-
-// The real stages on the bundled demo scene (skipped until all six are built).
-class DemoTest : public ::testing::Test {};
-
-TEST_F(DemoTest, RealStagesRerunOnlyWhatChanged) {
-  // The stages next to viewtour, or where VIEWTOUR_STAGES_DIR says (the runner reads it too).
-  const char* env = std::getenv("VIEWTOUR_STAGES_DIR");
-  fs::path bin = env && *env ? fs::path(env) : fs::path(VIEWTOUR_BIN_DIR);
-  for (const char* s : kStages) {
-    if (!fs::exists(bin / (std::string("viewtour-") + s))) {
-      GTEST_SKIP() << "viewtour-" << s << " is not built";
-    }
-  }
-  fs::path pipeline = fs::path(VIEWTOUR_SOURCE_DIR) / "pipeline.yaml";
-  fs::path work = fs::temp_directory_path() / ("viewtour-demo-test-" + std::to_string(getpid()));
-  fs::remove_all(work);
-  // The greedy solver keeps this fast; the GA's own tests cover it.
-  std::string base = std::string("SOURCE_DATE_EPOCH=1700000000 ") + VIEWTOUR_EXE + " run " +
-                     pipeline.string() + " --set workdir=" + work.string() +
-                     " --set optimize.solver=greedy";
-  Result first = Sh(base);
-  ASSERT_EQ(first.rc, 0) << first.out;
-  ExpectWords(first, "demo", kAllRan);
-  auto t0 = std::chrono::steady_clock::now();
-  Result second = Sh(base);
-  double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  std::printf("no-change rerun of the demo: %.2f s\n", seconds);
-  ExpectWords(second, "demo", kAllSkipped);
-  Result opt = Sh(base + " --set optimize.seed=7");
-  ASSERT_EQ(opt.rc, 0) << opt.out;
-  ExpectWords(opt, "demo", {"skipped", "skipped", "skipped", "skipped", "ran", "ran"});
-  Result threads = Sh(base + " --set visibility.threads=1 --set surface.log_level=warn");
-  ExpectWords(threads, "demo", kAllSkipped);
-  EXPECT_TRUE(fs::exists(work / "runs" / "demo" / "export" / "export" / "mission.plan"));
-  fs::remove_all(work);
-}
-
-TEST_F(DemoTest, ExamplePipelinesMatchTheRealStages) {
-  const char* env = std::getenv("VIEWTOUR_STAGES_DIR");
-  fs::path bin = env && *env ? fs::path(env) : fs::path(VIEWTOUR_BIN_DIR);
-  for (const char* s : kStages) {
-    if (!fs::exists(bin / (std::string("viewtour-") + s))) {
-      GTEST_SKIP() << "viewtour-" << s << " is not built";
-    }
-  }
-  fs::path examples = fs::path(VIEWTOUR_SOURCE_DIR) / "datasets" / "examples";
-  fs::path tile = fs::path(VIEWTOUR_SHARED_DATASETS) / "denhaag_tile01_lod2_terrain";
-  if (fs::exists(tile)) {
-    Result r = Sh(std::string(VIEWTOUR_EXE) + " validate " + (examples / "denhaag_tile.yaml").string());
-    EXPECT_EQ(r.rc, 0) << r.out;
-  }
-  // UrbanScene3D is not shipped: every option must be valid, only the meshes are missing.
-  Result r = Sh(std::string(VIEWTOUR_EXE) + " validate " + (examples / "urbanscene3d.yaml").string());
-  std::istringstream lines(r.out);
-  std::string line;
-  int missing = 0;
-  while (std::getline(lines, line)) {
-    if (line.empty()) continue;
-    if (line.find("does not exist, expected a mesh file") != std::string::npos) {
-      ++missing;
-    } else if (line.rfind("viewtour: error:", 0) != 0 || line.find("does not exist") == std::string::npos) {
-      ADD_FAILURE() << "unexpected: " << line;
-    }
-  }
-  if (!fs::exists(fs::path(std::getenv("HOME") ? std::getenv("HOME") : "/") / "data" / "UrbanScene3D")) {
-    EXPECT_EQ(missing, 3) << r.out;
-  }
-  Result top = Sh(std::string(VIEWTOUR_EXE) + " validate " +
-                  (fs::path(VIEWTOUR_SOURCE_DIR) / "pipeline.yaml").string());
-  EXPECT_EQ(top.rc, 0) << top.out;
 }
 
 }  // namespace

@@ -1,19 +1,21 @@
-// Every mesh of ../shared/datasets loads with plausible counts, extents, frames and normals.
+// Every third-party mesh in datasets/ loads with plausible counts, extents, frames and normals,
+// and every dataset folder carries its SOURCE.txt and licence text.
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <iostream>
+#include <map>
 #include <set>
 
 #include "common/error.h"
 #include "stages/surface/surface_stage.h"
 #include "stages/surface/test_util.h"
+#include "tests/test_helpers.h"
 
 namespace viewtour {
 namespace {
-
-const std::string kData = VIEWTOUR_SHARED_DATASETS;
 
 struct Extent {
   double lo[3], hi[3];
@@ -32,11 +34,8 @@ Extent VertexExtent(const SurfaceData& d) {
 
 SurfaceData Load(const std::string& rel, double spacing, SurfaceOptions o = {}) {
   o.sample_spacing_m = spacing;
-  std::string path = kData + "/" + rel;
-  if (!std::filesystem::exists(path)) {
-    ADD_FAILURE() << "missing shared dataset " << path;
-    return {};
-  }
+  std::string path = test::Dataset(rel);
+  if (!std::filesystem::exists(path)) return {};
   return RunSurface(o, path);
 }
 
@@ -286,20 +285,55 @@ TEST(SurfaceDatasets, OtherObjFiles) {
 }
 
 TEST(SurfaceDatasets, EveryMeshFileIsCovered) {
-  // Guards the lists above: a new mesh in ../shared/datasets must get a test here.
+  // Guards the lists above: a new third-party mesh in datasets/ must get a test here (the
+  // project's own demo/ is tested by the surface stage's tests).
   const std::set<std::string> covered = {
       "linz_ID_73.obj", "linz_ID_33.obj", "linz_ID_1039.obj", "linz_ID_3064.obj",
       "house_1.dae", "apartment.dae", "school.dae", "office_building.dae",
       "DenHaag_01.city.json", "DenHaag_01.obj", "zurich_subset_lod2.city.json",
       "zurich_subset_lod2.obj", "DH_01_subs.city.json", "multi_lod.city.json", "multi_lod.obj",
       "4018150a.obj", "4018206.obj", "4018215.obj"};
-  for (const auto& entry : std::filesystem::recursive_directory_iterator(kData)) {
+  size_t seen = 0;
+  for (const auto& entry : std::filesystem::recursive_directory_iterator(test::DatasetsDir())) {
+    if (entry.path().parent_path().filename() == "demo") continue;
     std::string name = entry.path().filename().string();
     std::string ext = entry.path().extension().string();
     if (ext == ".obj" || ext == ".dae" || name.find(".city.json") != std::string::npos) {
       EXPECT_TRUE(covered.count(name)) << entry.path() << " has no test";
+      ++seen;
     }
   }
+  EXPECT_EQ(seen, covered.size()) << "a mesh of the list above is missing from datasets/";
+}
+
+TEST(SurfaceDatasets, EveryFolderHasItsSourceAndLicence) {
+  // Each third-party folder: SOURCE.txt with repository, commit, path and licence per file, and
+  // the licence text it names (license_file:) beside it.
+  size_t folders = 0;
+  for (const auto& dir : std::filesystem::directory_iterator(test::DatasetsDir())) {
+    const std::string name = dir.path().filename().string();
+    if (!dir.is_directory() || name == "demo" || name == "examples") continue;
+    SCOPED_TRACE(name);
+    ++folders;
+    std::ifstream in(dir.path() / "SOURCE.txt");
+    ASSERT_TRUE(in) << "no SOURCE.txt";
+    std::map<std::string, size_t> keys;
+    std::string line;
+    while (std::getline(in, line)) {
+      const size_t colon = line.find(':');
+      if (colon == std::string::npos) continue;
+      const std::string key = line.substr(0, colon);
+      ++keys[key];
+      if (key == "license_file") {
+        std::string file = line.substr(colon + 1);
+        file.erase(0, file.find_first_not_of(' '));
+        EXPECT_TRUE(std::filesystem::exists(dir.path() / file)) << "licence text " << file;
+      }
+    }
+    for (const char* key : {"repository", "commit", "path", "license", "license_file"})
+      EXPECT_GT(keys[key], 0u) << "SOURCE.txt has no " << key;
+  }
+  EXPECT_EQ(folders, 7u);
 }
 
 }  // namespace

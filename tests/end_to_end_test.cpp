@@ -1,0 +1,112 @@
+// The runner `viewtour` with the real stages: the bundled demo pipeline end to end (cache
+// reruns), and the example pipeline files validated against the real stages' options.
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <map>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "tests/test_helpers.h"
+
+namespace viewtour {
+namespace {
+namespace fs = std::filesystem;
+
+const char* kStages[] = {"surface", "viewpoints", "visibility", "graph", "optimize", "export"};
+
+struct Result {
+  int rc = -1;
+  std::string out;
+  std::map<std::string, std::string> word;  // "dataset/stage" -> ran | skipped | FAILED | ...
+};
+
+// Runs a command; the runner prints one "dataset stage word" line per stage.
+Result Sh(const std::string& cmd) {
+  Result r;
+  r.rc = test::RunCommand(cmd, &r.out);
+  std::istringstream lines(r.out);
+  std::string line;
+  while (std::getline(lines, line)) {
+    std::istringstream ls(line);
+    std::string d, s, w;
+    if (ls >> d >> s >> w) r.word[d + "/" + s] = w;
+  }
+  return r;
+}
+
+void ExpectWords(const Result& r, const std::string& dataset, const std::vector<std::string>& words) {
+  for (size_t i = 0; i < words.size(); ++i) {
+    const std::string key = dataset + "/" + kStages[i];
+    EXPECT_EQ(r.word.count(key) ? r.word.at(key) : "", words[i]) << dataset << " " << kStages[i] << "\n" << r.out;
+  }
+}
+
+const std::vector<std::string> kAllRan(6, "ran"), kAllSkipped(6, "skipped");
+
+// The stages next to viewtour, or where VIEWTOUR_STAGES_DIR says (the runner reads it too).
+class DemoTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    for (const char* s : kStages) {
+      ASSERT_TRUE(fs::exists(test::BinDir() / (std::string("viewtour-") + s)))
+          << "viewtour-" << s << " is not built in " << test::BinDir();
+    }
+  }
+};
+
+TEST_F(DemoTest, RealStagesRerunOnlyWhatChanged) {
+  fs::path pipeline = fs::path(VIEWTOUR_SOURCE_DIR) / "pipeline.yaml";
+  fs::path work = test::FreshTempDir("demo-test");
+  // The greedy solver keeps this fast; the GA's own tests cover it.
+  std::string base = std::string("SOURCE_DATE_EPOCH=1700000000 ") + VIEWTOUR_EXE + " run " +
+                     pipeline.string() + " --set workdir=" + work.string() +
+                     " --set optimize.solver=greedy";
+  Result first = Sh(base);
+  ASSERT_EQ(first.rc, 0) << first.out;
+  ExpectWords(first, "demo", kAllRan);
+  auto t0 = std::chrono::steady_clock::now();
+  Result second = Sh(base);
+  double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  std::printf("no-change rerun of the demo: %.2f s\n", seconds);
+  ExpectWords(second, "demo", kAllSkipped);
+  Result opt = Sh(base + " --set optimize.seed=7");
+  ASSERT_EQ(opt.rc, 0) << opt.out;
+  ExpectWords(opt, "demo", {"skipped", "skipped", "skipped", "skipped", "ran", "ran"});
+  Result threads = Sh(base + " --set visibility.threads=1 --set surface.log_level=warn");
+  ExpectWords(threads, "demo", kAllSkipped);
+  EXPECT_TRUE(fs::exists(work / "runs" / "demo" / "export" / "export" / "mission.plan"));
+  fs::remove_all(work);
+}
+
+TEST_F(DemoTest, ExamplePipelinesMatchTheRealStages) {
+  fs::path examples = fs::path(VIEWTOUR_SOURCE_DIR) / "datasets" / "examples";
+  // The Den Haag tile is in datasets/: the example must validate as it is.
+  Result tile = Sh(std::string(VIEWTOUR_EXE) + " validate " + (examples / "denhaag_tile.yaml").string());
+  EXPECT_EQ(tile.rc, 0) << tile.out;
+  // UrbanScene3D is not shipped: every option must be valid, only the meshes are missing.
+  Result r = Sh(std::string(VIEWTOUR_EXE) + " validate " + (examples / "urbanscene3d.yaml").string());
+  std::istringstream lines(r.out);
+  std::string line;
+  int missing = 0;
+  while (std::getline(lines, line)) {
+    if (line.empty()) continue;
+    if (line.find("does not exist, expected a mesh file") != std::string::npos) {
+      ++missing;
+    } else if (line.rfind("viewtour: error:", 0) != 0 || line.find("does not exist") == std::string::npos) {
+      ADD_FAILURE() << "unexpected: " << line;
+    }
+  }
+  if (!fs::exists(fs::path(std::getenv("HOME") ? std::getenv("HOME") : "/") / "data" / "UrbanScene3D")) {
+    EXPECT_EQ(missing, 3) << r.out;
+  }
+  Result top = Sh(std::string(VIEWTOUR_EXE) + " validate " +
+                  (fs::path(VIEWTOUR_SOURCE_DIR) / "pipeline.yaml").string());
+  EXPECT_EQ(top.rc, 0) << top.out;
+}
+
+}  // namespace
+}  // namespace viewtour

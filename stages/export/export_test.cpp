@@ -1253,6 +1253,13 @@ TEST(ExportSorties, OneSortieMissionsAreUnchanged) {
   check(root / "one");
   EXPECT_EQ(r.summary["sorties"].size(), 1u);
   EXPECT_NEAR(r.summary["sorties"][0]["solution_energy_j"].get<double>(), sol.energy_j, 1e-3);
+  // battery_wh 0 (unlimited): no shares, one battery, the same missions.
+  opt.drone.battery_wh = 0;
+  auto u = RunExport(opt, Inputs(sc, root / "unlimited"));
+  check(root / "unlimited");
+  EXPECT_TRUE(u.summary["sorties"][0]["battery_share"].is_null());
+  EXPECT_TRUE(u.summary["sorties"][0]["budget_share"].is_null());
+  EXPECT_EQ(u.summary["flight"]["batteries"], 1);
   fs::remove_all(root);
 }
 
@@ -1486,6 +1493,12 @@ TEST(ExportSorties, EveryFormatHoldsOneMissionPerSortie) {
     ++folders;
   }
   EXPECT_EQ(folders, 3u);
+  std::set<std::string> styles;
+  for (auto* st = kml.RootElement()->FirstChildElement("Document")->FirstChildElement("Style"); st;
+       st = st->NextSiblingElement("Style")) {
+    styles.insert(st->FirstChildElement("LineStyle")->FirstChildElement("color")->GetText());
+  }
+  EXPECT_EQ(styles.size(), 3u);  // a colour per sortie
 
   // GeoJSON: a sortie on every feature, one path per sortie.
   json g = json::parse(ReadText(out / "flight.geojson"));

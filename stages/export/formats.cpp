@@ -99,6 +99,20 @@ std::string Fixed(double value, int digits) {
   return s;
 }
 
+std::array<int, 3> SortieRgb(size_t sortie) {
+  static const std::array<int, 3> kColours[] = {
+      {31, 119, 180}, {255, 127, 14}, {44, 160, 44},  {214, 39, 40},  {148, 103, 189},
+      {140, 86, 75},  {227, 119, 194}, {127, 127, 127}, {188, 189, 34}, {23, 190, 207}};
+  return kColours[sortie % (sizeof(kColours) / sizeof(kColours[0]))];
+}
+
+std::string SortieColourHex(size_t sortie) {
+  auto c = SortieRgb(sortie);
+  char buf[8];
+  std::snprintf(buf, sizeof buf, "#%02x%02x%02x", c[0], c[1], c[2]);
+  return buf;
+}
+
 MissionPart WholeSortie(const ExportContext& ctx, size_t sortie) {
   const FlightSortie& s = ctx.flight.sorties.at(sortie);
   MissionPart p;
@@ -692,24 +706,19 @@ std::vector<std::vector<std::string>> WriteLitchi(const ExportContext& ctx,
 // ---------------------------------------------------------------------------------------------
 // KML and GeoJSON (absolute heights: the source vertical datum, ≈ mean sea level)
 
-namespace {
-
-// KML colours (aabbggrr) of the sorties' paths, one per sortie in turn.
-const char* const kKmlSortieColours[] = {"ff00a5ff", "ffe0a000", "ff30c030", "ff3030e0",
-                                         "ffc050c0", "ff00d0d0", "ff8080ff", "ffa0a0a0"};
-
-}  // namespace
-
 void WriteKml(const ExportContext& ctx, const std::string& path) {
   auto out = OpenOut(path);
   const auto& wps = ctx.flight.waypoints;
   const size_t S = ctx.flight.sorties.size();
-  const size_t num_colours = sizeof(kKmlSortieColours) / sizeof(kKmlSortieColours[0]);
   out << "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
       << "<kml xmlns=\"http://www.opengis.net/kml/2.2\">\n<Document>\n"
       << "  <name>viewtour flight</name>\n";
-  for (size_t c = 0; c < std::min(S, num_colours); ++c) {
-    out << "  <Style id=\"path" << c + 1 << "\"><LineStyle><color>" << kKmlSortieColours[c]
+  for (size_t k = 0; k < S; ++k) {
+    // KML colours are aabbggrr.
+    auto c = SortieRgb(k);
+    char colour[16];
+    std::snprintf(colour, sizeof colour, "ff%02x%02x%02x", c[2], c[1], c[0]);
+    out << "  <Style id=\"path" << k + 1 << "\"><LineStyle><color>" << colour
         << "</color><width>3</width></LineStyle></Style>\n";
   }
   for (size_t k = 0; k < S; ++k) {
@@ -718,7 +727,7 @@ void WriteKml(const ExportContext& ctx, const std::string& path) {
         << s.home_index << " (viewpoint " << s.home << "), " << s.stops << " stops, "
         << s.photos << " photos, " << Fixed(s.path_length_m, 0) << " m</description>\n"
         << "    <Placemark>\n      <name>sortie " << k + 1 << " path</name>\n"
-        << "      <styleUrl>#path" << k % num_colours + 1 << "</styleUrl>\n"
+        << "      <styleUrl>#path" << k + 1 << "</styleUrl>\n"
         << "      <LineString>\n        <altitudeMode>absolute</altitudeMode>\n"
         << "        <coordinates>";
     for (size_t i = s.first_waypoint; i < s.end_waypoint; ++i) {

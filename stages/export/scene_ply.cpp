@@ -30,14 +30,9 @@ Rgb OrderColour(double t) {
   return c;
 }
 
-// Colours of the sorties, in turn (Tableau 10).
-const Rgb kSortieColours[] = {{31, 119, 180}, {255, 127, 14}, {44, 160, 44}, {214, 39, 40},
-                              {148, 103, 189}, {140, 86, 75}, {227, 119, 194}, {127, 127, 127},
-                              {188, 189, 34}, {23, 190, 207}};
-
 // Sortie k's colour, blended towards white by up to 40% along the sortie (t in [0, 1]).
 Rgb SortieColour(size_t k, double t) {
-  const Rgb& c = kSortieColours[k % (sizeof(kSortieColours) / sizeof(kSortieColours[0]))];
+  const Rgb c = SortieRgb(k);
   t = std::max(0.0, std::min(1.0, t)) * 0.4;
   Rgb out;
   for (int i = 0; i < 3; ++i) out[i] = static_cast<int>(std::lround(c[i] + (255 - c[i]) * t));

@@ -4,6 +4,7 @@
 // max_mission_items (docs/export.md, "Sorties and mission files").
 #pragma once
 
+#include <array>
 #include <string>
 #include <vector>
 
@@ -35,6 +36,11 @@ struct ExportContext {
 
 // Number formatting shared by the text formats: fixed with `digits` decimals, no "-0".
 std::string Fixed(double value, int digits);
+
+// The colour of sortie k (0-based) wherever sorties are drawn apart (KML paths, scene.ply, the
+// report): Tableau 10, in turn. RGB 0..255, and as "#rrggbb".
+std::array<int, 3> SortieRgb(size_t sortie);
+std::string SortieColourHex(size_t sortie);
 
 // One ground-station file: the waypoints [first, end) of one sortie. The first part takes off,
 // the last one returns to the home and lands; parts between go on from where the previous one

@@ -103,6 +103,12 @@ ExportOptions ExportOptionsFrom(const Options& o) {
   e.dji_drone = o.GetInt("drone");
   e.drone_sub = o.GetInt("drone_sub");
   e.payload = o.GetInt("payload");
+  // DJI aircraft and payload follow the profile unless given: the M350 class flies a Zenmuse
+  // P1 (payloadEnumValue 50); other profiles keep the Mavic 3E (77, 66).
+  if (e.drone.profile == "m350") {
+    if (!o.IsSet("drone")) e.dji_drone = 89;
+    if (!o.IsSet("payload")) e.payload = 50;
+  }
   e.rth_height_m = o.GetDouble("rth_height_m");
   e.frustum_m = o.GetDouble("frustum_m");
   e.max_map_points = o.GetInt("max_map_points");

@@ -1044,6 +1044,22 @@ TEST(ExportExecutable, RunsAndMapsBadInputToExit3) {
   EXPECT_FALSE(fs::exists(root / "bad"));
   EXPECT_EQ(RunShell(base + " --solution " + a.solution + " --output " + (root / "bad").string() +
                 " --formats nonsense 2>/dev/null"), 2);
+  // A profile sets the drone figures, and for the M350 class the DJI aircraft and payload.
+  EXPECT_EQ(RunShell(base + " --solution " + a.solution + " --output " + (root / "m350").string() +
+                " --profile m350 --formats dji_kmz"), 0);
+  {
+    int err = 0;
+    zip_t* z = zip_open((root / "m350" / "mission_01.kmz").c_str(), ZIP_RDONLY, &err);
+    ASSERT_NE(z, nullptr);
+    std::string wl = ZipEntry(z, "wpmz/waylines.wpml");
+    zip_close(z);
+    EXPECT_NE(wl.find("<wpml:droneEnumValue>89</wpml:droneEnumValue>"), std::string::npos);
+    EXPECT_NE(wl.find("<wpml:payloadEnumValue>50</wpml:payloadEnumValue>"), std::string::npos);
+    json m350 = json::parse(ReadText(root / "m350" / "summary.json"));
+    EXPECT_EQ(m350["flight"]["profile"], "m350");
+    EXPECT_DOUBLE_EQ(m350["flight"]["battery_wh"].get<double>(), 2 * 263.2);
+    EXPECT_DOUBLE_EQ(m350["flight"]["cruise_speed_m_s"].get<double>(), 12.0);
+  }
   EXPECT_EQ(RunShell(base + " --solution " + a.solution + " --output " + (root / "bad").string() +
                 " --max_mission_items 2 2>/dev/null"), 2);
   EXPECT_EQ(RunShell(base + " --solution " + a.solution + " --output " + (root / "bad").string() +

@@ -14,6 +14,7 @@ list(FILTER lib_sources EXCLUDE REGEX "(_test|main)\\.cpp$")
 add_library(viewtour_export_lib STATIC ${lib_sources})
 target_include_directories(viewtour_export_lib PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(viewtour_export_lib PUBLIC viewtour_common PRIVATE PROJ::proj PkgConfig::LIBZIP)
+include(${CMAKE_CURRENT_SOURCE_DIR}/report/report.cmake)  # report.html's assets and browser tests
 
 add_executable(viewtour-export main.cpp)
 target_link_libraries(viewtour-export PRIVATE viewtour_export_lib)

@@ -246,6 +246,7 @@ ExportResult RunExport(const ExportOptions& opt, const ExportInputs& in,
   // 3. The flight, its takeoff point and headings.
   ExportContext ctx;
   ctx.options = &opt;
+  ctx.inputs = &in;
   ctx.surface = &surface;
   ctx.viewpoints = &viewpoints;
   ctx.graph = &graph;

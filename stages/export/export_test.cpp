@@ -1005,11 +1005,13 @@ TEST(ExportExecutable, RunsAndMapsBadInputToExit3) {
 
 TEST_F(ExportTest, ReportRendersInHeadlessChromium) {
   std::string html = ReadText(out_ / "report.html");
-  EXPECT_EQ(html.find("<script"), std::string::npos);
-  EXPECT_EQ(html.find("http://"), html.find("http://www.w3.org/2000/svg"));  // no external links
+  // Self-contained: scripts inline (three.js bundled), no external resources.
+  EXPECT_EQ(html.find("<script src"), std::string::npos);
+  EXPECT_EQ(html.find("<link"), std::string::npos);
+  EXPECT_EQ(html.find("src=\"http"), std::string::npos);
   size_t svgs = 0;
   for (size_t p = html.find("<svg"); p != std::string::npos; p = html.find("<svg", p + 1)) ++svgs;
-  EXPECT_EQ(svgs, 4u);
+  EXPECT_EQ(svgs, 5u);  // sorties chart + 4 plots (the 3D view: report_browser, ctest)
   if (!fs::exists("/usr/bin/chromium")) GTEST_SKIP() << "chromium is not installed";
   fs::path profile = root_ / "chromium_profile";
   fs::path shot = root_ / "report.png";
@@ -1029,7 +1031,7 @@ TEST_F(ExportTest, ReportRendersInHeadlessChromium) {
   for (size_t p = rendered.find("<svg"); p != std::string::npos; p = rendered.find("<svg", p + 1)) {
     ++rendered_svgs;
   }
-  EXPECT_EQ(rendered_svgs, 4u);
+  EXPECT_EQ(rendered_svgs, 5u);
   EXPECT_NE(rendered.find("GA convergence"), std::string::npos);
   EXPECT_NE(rendered.find("Coverage map"), std::string::npos);
   EXPECT_NE(rendered.find("Energy per leg"), std::string::npos);

@@ -1,18 +1,45 @@
-// report.html: one self-contained file (no scripts, no external resources): the summary table
-// and four inline SVG plots — GA convergence, views per sample, a top-down coverage map with the
-// path over it, energy per leg.
+// report.html: one self-contained file that opens offline from disk. First a summary in plain
+// words (what a survey lead needs: photos, sorties and batteries, time, coverage, takeoff points,
+// warnings), then an interactive 3D view of the plan (three.js, bundled into the file: the mesh
+// coloured by photos per face, the path coloured by sortie, waypoints with their camera frusta,
+// homes), the sorties (table and energy chart against the battery budget), the plots (coverage
+// map, views per sample, GA convergence, energy per leg) and every raw figure, folded.
+// The viewer's code and style are stages/export/report/{viewer.js,report.css}; the three.js
+// bundle is stages/export/report/three.bundle.min.js (docs/export.md, "report.html").
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <map>
+#include <numeric>
 #include <sstream>
+#include <unordered_map>
 
+#include "common/artifact.h"
 #include "common/error.h"
 #include "stages/export/writers.h"
 
 namespace viewtour {
 
+namespace report_assets {
+extern const char kThreeJs[];
+extern const char kViewerJs[];
+extern const char kReportCss[];
+}  // namespace report_assets
+
 namespace {
+
+// Sortie colours: the same in the 3D view (viewer.js reads them from the data), the 2D map and
+// the sorties chart. Cycled beyond ten sorties.
+const char* const kSortieColours[] = {"#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e",
+                                      "#17becf", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22"};
+std::string SortieColour(int k) { return kSortieColours[std::max(0, k) % 10]; }
+
+// The mesh shown in the 3D view has at most this many triangles (vertex clustering above it).
+constexpr size_t kMaxDisplayFaces = 30000;
+
 
 std::string Esc(const std::string& s) {
   std::string r;
@@ -183,7 +210,7 @@ std::string HistogramPlot(const ExportContext& ctx) {
                + std::string(top == cap ? " (last bin: 30 or more)" : ""), "samples");
 }
 
-std::string CoverageMap(const ExportContext& ctx) {
+std::string CoverageMap(const ExportContext& ctx, const std::vector<int>& wp_sortie) {
   Plot p;
   p.width = 760;
   p.height = 640;
@@ -248,17 +275,28 @@ std::string CoverageMap(const ExportContext& ctx) {
     }
     p.body << "</g>\n";
   }
-  p.body << "<polyline fill=\"none\" stroke=\"#1a237e\" stroke-width=\"1.6\" points=\"";
-  for (const auto& w : wps) p.body << Fixed(X(w.local[0]), 1) << ',' << Fixed(Y(w.local[1]), 1) << ' ';
-  p.body << "\"/>\n";
-  for (const auto& w : wps) {
+  // The path, one polyline per run of waypoints of the same sortie, in the sortie's colour (as
+  // in the 3D view and the sorties chart); the leg into a sortie's first waypoint is its own.
+  for (size_t i = 0; i + 1 < wps.size();) {
+    size_t j = i + 1;
+    while (j + 1 < wps.size() && wp_sortie[j + 1] == wp_sortie[i + 1]) ++j;
+    p.body << "<polyline fill=\"none\" stroke=\"" << SortieColour(wp_sortie[i + 1])
+           << "\" stroke-width=\"1.6\" points=\"";
+    for (size_t k = i; k <= j; ++k) {
+      p.body << Fixed(X(wps[k].local[0]), 1) << ',' << Fixed(Y(wps[k].local[1]), 1) << ' ';
+    }
+    p.body << "\"/>\n";
+    i = j;
+  }
+  for (size_t i = 0; i < wps.size(); ++i) {
+    const auto& w = wps[i];
     if (w.photos.empty() && w.kind != WaypointKind::kStart) continue;
     p.body << "<circle cx=\"" << Fixed(X(w.local[0]), 1) << "\" cy=\"" << Fixed(Y(w.local[1]), 1)
            << "\" r=\"" << (w.kind == WaypointKind::kStart ? 6 : 2.5) << "\" fill=\""
-           << (w.kind == WaypointKind::kStart ? "#000" : "#1a237e") << "\"/>\n";
+           << (w.kind == WaypointKind::kStart ? "#000" : SortieColour(wp_sortie[i])) << "\"/>\n";
   }
   std::string legend = counts ? "colour: photos seeing the sample (red 0, yellow κ, green ≥ 2κ); "
-                                "line: flight path, black dot: start"
+                                "line: flight path in the sortie's colour, black dot: start"
                               : "no visibility.h5 given: samples grey; line: flight path";
   p.body << "<text x=\"" << p.width / 2 << "\" y=\"" << p.height - 10
          << "\" text-anchor=\"middle\" font-size=\"11\">" << Esc(legend) << "</text>\n";
@@ -325,27 +363,728 @@ void Flatten(const nlohmann::json& j, const std::string& prefix,
   }
 }
 
+
+// ---------------------------------------------------------------------------------------------
+// Plain-words helpers
+
+std::string Thousands(long long v) {
+  std::string s = std::to_string(v < 0 ? -v : v), r;
+  for (size_t i = 0; i < s.size(); ++i) {
+    if (i > 0 && (s.size() - i) % 3 == 0) r += ',';
+    r += s[i];
+  }
+  return (v < 0 ? "-" : "") + r;
+}
+
+std::string Duration(double seconds) {
+  if (!std::isfinite(seconds) || seconds < 0) return "–";
+  long long s = std::llround(seconds);
+  char buf[64];
+  if (s >= 3600) std::snprintf(buf, sizeof buf, "%lld h %02lld min", s / 3600, (s % 3600) / 60);
+  else if (s >= 60) std::snprintf(buf, sizeof buf, "%lld min %02lld s", s / 60, s % 60);
+  else std::snprintf(buf, sizeof buf, "%lld s", s);
+  return buf;
+}
+
+std::string Distance(double m) {
+  return m >= 1000 ? Fixed(m / 1000.0, 2) + " km" : Fixed(m, 0) + " m";
+}
+
+std::string Percent(double share) { return Fixed(100.0 * share, share < 0.001 && share > 0 ? 2 : 1) + " %"; }
+
+std::string LatLon(double lat, double lon) {
+  return Fixed(std::fabs(lat), 6) + "° " + (lat >= 0 ? "N" : "S") + ", " + Fixed(std::fabs(lon), 6) +
+         "° " + (lon >= 0 ? "E" : "W");
+}
+
+// A number from the first of `keys` that `o` holds as a number, else `fallback`.
+double Pick(const nlohmann::json& o, std::initializer_list<const char*> keys, double fallback) {
+  if (!o.is_object()) return fallback;
+  for (const char* k : keys) {
+    if (o.contains(k) && o.at(k).is_number()) return o.at(k).get<double>();
+  }
+  return fallback;
+}
+
+std::string Base64(const void* data, size_t n) {
+  static const char* t = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  const auto* b = static_cast<const unsigned char*>(data);
+  std::string r;
+  r.reserve((n + 2) / 3 * 4);
+  for (size_t i = 0; i < n; i += 3) {
+    unsigned v = b[i] << 16;
+    if (i + 1 < n) v |= b[i + 1] << 8;
+    if (i + 2 < n) v |= b[i + 2];
+    r += t[(v >> 18) & 63];
+    r += t[(v >> 12) & 63];
+    r += i + 1 < n ? t[(v >> 6) & 63] : '=';
+    r += i + 2 < n ? t[v & 63] : '=';
+  }
+  return r;
+}
+template <typename T>
+std::string Base64(const std::vector<T>& v) { return Base64(v.data(), v.size() * sizeof(T)); }
+
+double R2(double v) { return std::round(v * 100.0) / 100.0; }  // cm / 0.01° in the viewer data
+
+// The header params/inputs of an input artifact, or empty objects when it cannot be read.
+struct Headers {
+  nlohmann::json surface_inputs = nlohmann::json::array();
+  nlohmann::json viewpoints_params = nlohmann::json::object();
+  nlohmann::json solution_params = nlohmann::json::object();
+};
+Headers ReadHeaders(const ExportContext& ctx) {
+  Headers h;
+  if (!ctx.inputs) return h;
+  auto read = [](const std::string& path, const char* schema, bool inputs) {
+    try {
+      ArtifactReader r(path, schema, 1 << 20);  // versions were checked by the stage already
+      return inputs ? r.inputs() : r.params();
+    } catch (const std::exception&) {
+      return inputs ? nlohmann::json::array() : nlohmann::json::object();
+    }
+  };
+  h.surface_inputs = read(ctx.inputs->surface, "surface", true);
+  h.viewpoints_params = read(ctx.inputs->viewpoints, "viewpoints", false);
+  h.solution_params = read(ctx.inputs->solution, "solution", false);
+  return h;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Sorties
+
+// The sortie of every waypoint: waypoint i is reached by tour leg w.leg, i.e. it lies on the way
+// to tour position w.leg + 1, which belongs to the sortie whose first stop is at or before it
+// (the start belongs to sortie 0). One sortie when the solution has no /sorties.
+std::vector<int> WaypointSorties(const ExportContext& ctx) {
+  const auto& sol = *ctx.solution;
+  const auto& wps = ctx.flight.waypoints;
+  std::vector<int> out(wps.size(), 0);
+  const size_t count = sol.num_sorties();
+  if (count <= 1 || sol.sortie_first.size() != count + 1) return out;
+  for (size_t i = 0; i < wps.size(); ++i) {
+    const long long pos = wps[i].leg + 1;
+    size_t k = 0;
+    while (k + 1 < count && pos >= static_cast<long long>(sol.sortie_first[k + 1])) ++k;
+    out[i] = static_cast<int>(k);
+  }
+  return out;
+}
+
+struct SortieInfo {
+  uint32_t home = 0;        // viewpoint
+  double energy_j = 0;
+  double length_m = 0;
+  double time_s = 0;
+  size_t photos = 0, stops = 0;
+  bool has_latlon = false;
+  double lat = 0, lon = 0;
+};
+
+struct SortiePlan {
+  std::vector<int> wp_sortie;
+  std::vector<SortieInfo> sorties;
+  double budget_j = 0;      // energy budget B per sortie (usable part of one battery)
+  bool from_solution = false;  // /sorties in solution.h5 (else the whole tour is one sortie)
+};
+
+SortiePlan BuildSorties(const ExportContext& ctx) {
+  const auto& sol = *ctx.solution;
+  const auto& opt = *ctx.options;
+  const auto& wps = ctx.flight.waypoints;
+  SortiePlan plan;
+  plan.wp_sortie = WaypointSorties(ctx);
+  const size_t count = std::max<size_t>(1, sol.num_sorties());
+  plan.from_solution = sol.num_sorties() >= 1 && sol.sortie_first.size() == sol.num_sorties() + 1;
+  plan.sorties.resize(count);
+  plan.budget_j = sol.battery_budget_j > 0 ? sol.battery_budget_j
+                                           : opt.battery_wh * 3600.0 * (1.0 - opt.battery_reserve);
+  for (size_t i = 0; i < wps.size(); ++i) {
+    SortieInfo& s = plan.sorties[std::min<size_t>(plan.wp_sortie[i], count - 1)];
+    if (i > 0) {
+      double d2 = 0;
+      for (int c = 0; c < 3; ++c) d2 += std::pow(wps[i].local[c] - wps[i - 1].local[c], 2);
+      s.length_m += std::sqrt(d2);
+    }
+    s.photos += wps[i].photos.size();
+    if (!wps[i].photos.empty()) ++s.stops;
+  }
+  const nlohmann::json listed = ctx.summary.contains("sorties") ? ctx.summary.at("sorties")
+                                                                : nlohmann::json::array();
+  for (size_t k = 0; k < count; ++k) {
+    SortieInfo& s = plan.sorties[k];
+    s.home = plan.from_solution ? sol.sortie_home[k] : 0;
+    s.time_s = s.length_m / opt.speed_m_s + static_cast<double>(s.photos) * opt.photo_time_s;
+    if (plan.from_solution && sol.sortie_energy_j.size() == count) {
+      s.energy_j = sol.sortie_energy_j[k];
+    } else {
+      s.energy_j = ctx.flight.energy_j + opt.hover_power_w * s.photos * opt.photo_time_s;
+    }
+    if (s.home == ctx.flight.waypoints.front().viewpoint && ctx.georeferenced) {
+      s.has_latlon = true;
+      s.lat = ctx.takeoff_lat_deg;
+      s.lon = ctx.takeoff_lon_deg;
+    } else if (ctx.georeferenced) {
+      for (const auto& w : wps) {
+        if (w.viewpoint == s.home) { s.has_latlon = true; s.lat = w.lat_deg; s.lon = w.lon_deg; break; }
+      }
+    }
+    // summary.json's own list of sorties (stage export), where it has one, wins.
+    if (listed.is_array() && listed.size() == count) {
+      const auto& e = listed[k];
+      s.energy_j = Pick(e, {"energy_j"}, Pick(e, {"energy_wh"}, s.energy_j / 3600.0) * 3600.0);
+      s.time_s = Pick(e, {"flight_time_s", "time_s"}, s.time_s);
+      s.length_m = Pick(e, {"length_m", "distance_m"}, s.length_m);
+      s.photos = static_cast<size_t>(Pick(e, {"photos"}, static_cast<double>(s.photos)));
+      const nlohmann::json home = e.contains("home") && e.at("home").is_object() ? e.at("home") : e;
+      double lat = Pick(home, {"home_lat_deg", "lat_deg", "lat"}, NAN);
+      double lon = Pick(home, {"home_lon_deg", "lon_deg", "lon"}, NAN);
+      if (std::isfinite(lat) && std::isfinite(lon)) { s.has_latlon = true; s.lat = lat; s.lon = lon; }
+    }
+  }
+  return plan;
+}
+
+std::string SortiesChart(const SortiePlan& plan) {
+  Plot p;
+  p.height = 300;
+  const auto& ss = plan.sorties;
+  double hi = plan.budget_j;
+  for (const auto& s : ss) hi = std::max(hi, s.energy_j);
+  p.x0 = 0.5;
+  p.x1 = ss.size() + 0.5;
+  p.y0 = 0;
+  p.y1 = std::max(1.0, hi * 1.1) / 3600.0;
+  for (size_t k = 0; k < ss.size(); ++k) {
+    const double wh = ss[k].energy_j / 3600.0;
+    double x = p.X(k + 1 - 0.35), w = std::max(1.0, p.X(k + 1 + 0.35) - x);
+    p.body << "<rect class=\"sortie-bar\" x=\"" << Fixed(x, 2) << "\" y=\"" << Fixed(p.Y(wh), 2)
+           << "\" width=\"" << Fixed(w, 2) << "\" height=\"" << Fixed(p.Y(0) - p.Y(wh), 2)
+           << "\" fill=\"" << SortieColour(static_cast<int>(k)) << "\"><title>sortie " << k + 1
+           << ": " << Num(wh) << " Wh</title></rect>\n";
+  }
+  if (plan.budget_j > 0) {
+    const double b = plan.budget_j / 3600.0;
+    p.body << "<line x1=\"" << p.left << "\" x2=\"" << p.width - p.right << "\" y1=\""
+           << Fixed(p.Y(b), 2) << "\" y2=\"" << Fixed(p.Y(b), 2)
+           << "\" stroke=\"#c0392b\" stroke-width=\"1.5\" stroke-dasharray=\"6 4\"/>"
+           << "<text x=\"" << p.width - p.right - 4 << "\" y=\"" << Fixed(p.Y(b) - 5, 2)
+           << "\" text-anchor=\"end\" font-size=\"11\" fill=\"#c0392b\">battery budget B = "
+           << Num(b) << " Wh</text>\n";
+  }
+  return p.Svg("Energy per sortie", "sortie", "energy (Wh)");
+}
+
+// ---------------------------------------------------------------------------------------------
+// The mesh for the 3D view
+
+struct DisplayMesh {
+  std::vector<double> vertices;   // V' by 3
+  std::vector<uint32_t> faces;    // F' by 3
+  std::vector<uint8_t> views;     // F': mean photos per sample of the face, 255 = no samples
+  size_t original_faces = 0;
+  double cell_m = 0;              // vertex-clustering cell (0 = the mesh as it is)
+};
+
+// Photos per face: the mean of the solution's photos seeing each of its samples. Above
+// kMaxDisplayFaces the mesh is simplified by vertex clustering on a grid whose cell grows by 25 %
+// until few enough triangles remain (each cluster at the mean of its vertices; triangles that
+// collapse are dropped, duplicates merged, their samples pooled).
+DisplayMesh BuildDisplayMesh(const ExportContext& ctx) {
+  const auto& s = *ctx.surface;
+  const size_t nv = s.num_vertices(), nf = s.num_faces();
+  DisplayMesh d;
+  d.original_faces = nf;
+  std::vector<double> face_sum(nf, 0);
+  std::vector<uint32_t> face_count(nf, 0);
+  for (size_t l = 0; l < s.num_samples(); ++l) {
+    const uint32_t f = s.sample_face.size() > l ? s.sample_face[l] : UINT32_MAX;
+    if (f >= nf) continue;
+    face_count[f]++;
+    face_sum[f] += ctx.visibility ? ctx.photo_views[l] : 0;
+  }
+  std::vector<uint32_t> cluster(nv);
+  std::iota(cluster.begin(), cluster.end(), 0);
+  std::vector<std::array<uint32_t, 3>> out_faces;
+  std::vector<std::vector<uint32_t>> members;  // original faces of each output face
+  auto collect = [&](size_t clusters) {
+    out_faces.clear();
+    members.clear();
+    std::map<std::array<uint32_t, 3>, uint32_t> seen;
+    for (size_t f = 0; f < nf; ++f) {
+      std::array<uint32_t, 3> c = {cluster[s.faces[3 * f]], cluster[s.faces[3 * f + 1]],
+                                   cluster[s.faces[3 * f + 2]]};
+      if (c[0] == c[1] || c[1] == c[2] || c[0] == c[2]) continue;
+      if (c[0] >= clusters || c[1] >= clusters || c[2] >= clusters) continue;
+      std::array<uint32_t, 3> key = c;
+      std::sort(key.begin(), key.end());
+      auto [it, fresh] = seen.emplace(key, static_cast<uint32_t>(out_faces.size()));
+      if (fresh) { out_faces.push_back(c); members.emplace_back(); }
+      members[it->second].push_back(static_cast<uint32_t>(f));
+    }
+  };
+  size_t clusters = nv;
+  collect(clusters);
+  if (nf > kMaxDisplayFaces && nv > 0) {
+    double lo[3] = {1e300, 1e300, 1e300}, area = 0;
+    for (size_t i = 0; i < nv; ++i) {
+      for (int c = 0; c < 3; ++c) lo[c] = std::min(lo[c], s.vertices[3 * i + c]);
+    }
+    for (size_t f = 0; f < nf; ++f) {
+      const double* a = &s.vertices[3 * s.faces[3 * f]];
+      const double* b = &s.vertices[3 * s.faces[3 * f + 1]];
+      const double* c = &s.vertices[3 * s.faces[3 * f + 2]];
+      double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]}, v[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+      double x = u[1] * v[2] - u[2] * v[1], y = u[2] * v[0] - u[0] * v[2], z = u[0] * v[1] - u[1] * v[0];
+      area += 0.5 * std::sqrt(x * x + y * y + z * z);
+    }
+    double cell = std::max(0.05, 0.5 * std::sqrt(area / kMaxDisplayFaces));
+    for (int iter = 0; iter < 60 && out_faces.size() > kMaxDisplayFaces; ++iter, cell *= 1.25) {
+      std::unordered_map<uint64_t, uint32_t> ids;
+      for (size_t i = 0; i < nv; ++i) {
+        uint64_t key = 0;
+        for (int c = 0; c < 3; ++c) {
+          key = key * 2097152 + static_cast<uint64_t>(std::floor((s.vertices[3 * i + c] - lo[c]) / cell)) % 2097152;
+        }
+        cluster[i] = ids.emplace(key, static_cast<uint32_t>(ids.size())).first->second;
+      }
+      clusters = ids.size();
+      collect(clusters);
+      d.cell_m = cell;
+    }
+  }
+  // Positions: each cluster at the mean of its vertices (the vertices themselves when unclustered).
+  std::vector<double> sum(3 * clusters, 0);
+  std::vector<uint32_t> n(clusters, 0);
+  for (size_t i = 0; i < nv; ++i) {
+    for (int c = 0; c < 3; ++c) sum[3 * cluster[i] + c] += s.vertices[3 * i + c];
+    n[cluster[i]]++;
+  }
+  // Only clusters some face uses, renumbered in order of first use.
+  std::vector<uint32_t> renum(clusters, UINT32_MAX);
+  for (size_t f = 0; f < out_faces.size(); ++f) {
+    for (uint32_t c : out_faces[f]) {
+      if (renum[c] == UINT32_MAX) {
+        renum[c] = static_cast<uint32_t>(d.vertices.size() / 3);
+        for (int k = 0; k < 3; ++k) d.vertices.push_back(sum[3 * c + k] / n[c]);
+      }
+      d.faces.push_back(renum[c]);
+    }
+    double fs = 0;
+    uint32_t fc = 0;
+    for (uint32_t o : members[f]) { fs += face_sum[o]; fc += face_count[o]; }
+    d.views.push_back(fc == 0 || !ctx.visibility
+                          ? 255
+                          : static_cast<uint8_t>(std::min(254.0, std::round(fs / fc))));
+  }
+  return d;
+}
+
+// Connected parts of the non-ground mesh (triangles sharing a vertex): the buildings.
+size_t CountBuildings(const SurfaceData& s) {
+  std::vector<uint32_t> parent(s.num_vertices());
+  std::iota(parent.begin(), parent.end(), 0);
+  auto find = [&](uint32_t x) {
+    while (parent[x] != x) { parent[x] = parent[parent[x]]; x = parent[x]; }
+    return x;
+  };
+  std::vector<uint8_t> used(s.num_vertices(), 0);
+  for (size_t f = 0; f < s.num_faces(); ++f) {
+    if (f < s.face_ground.size() && s.face_ground[f]) continue;
+    uint32_t a = find(s.faces[3 * f]);
+    for (int k = 0; k < 3; ++k) {
+      used[s.faces[3 * f + k]] = 1;
+      uint32_t b = find(s.faces[3 * f + k]);
+      if (a != b) parent[b] = a;
+    }
+  }
+  size_t parts = 0;
+  for (size_t i = 0; i < parent.size(); ++i) parts += used[i] && find(static_cast<uint32_t>(i)) == i;
+  return parts;
+}
+
+// ---------------------------------------------------------------------------------------------
+// The data the viewer reads (JSON in a <script type="application/json">)
+
+nlohmann::json SceneData(const ExportContext& ctx, const SortiePlan& plan, const DisplayMesh& mesh,
+                         double d_view) {
+  using nlohmann::json;
+  const auto& vp = *ctx.viewpoints;
+  const auto& wps = ctx.flight.waypoints;
+  json j;
+  // Mesh: positions quantised to 16 bits over the bounding box, indices 16 or 32 bits.
+  double lo[3] = {0, 0, 0}, hi[3] = {1, 1, 1};
+  const size_t nv = mesh.vertices.size() / 3;
+  if (nv > 0) {
+    for (int c = 0; c < 3; ++c) { lo[c] = 1e300; hi[c] = -1e300; }
+    for (size_t i = 0; i < nv; ++i) {
+      for (int c = 0; c < 3; ++c) {
+        lo[c] = std::min(lo[c], mesh.vertices[3 * i + c]);
+        hi[c] = std::max(hi[c], mesh.vertices[3 * i + c]);
+      }
+    }
+  }
+  std::vector<uint16_t> q(3 * nv);
+  json step = json::array(), origin = json::array();
+  for (int c = 0; c < 3; ++c) {
+    const double st = hi[c] > lo[c] ? (hi[c] - lo[c]) / 65535.0 : 1.0;
+    step.push_back(st);
+    origin.push_back(lo[c]);
+    for (size_t i = 0; i < nv; ++i) {
+      q[3 * i + c] = static_cast<uint16_t>(std::lround((mesh.vertices[3 * i + c] - lo[c]) / st));
+    }
+  }
+  json m = {{"origin", origin}, {"step", step}, {"vertex_count", nv},
+            {"face_count", mesh.faces.size() / 3}, {"original_face_count", mesh.original_faces},
+            {"cell_m", R2(mesh.cell_m)}, {"positions", Base64(q)}, {"views", Base64(mesh.views)}};
+  if (nv <= 65535) {
+    std::vector<uint16_t> f16(mesh.faces.begin(), mesh.faces.end());
+    m["index_bits"] = 16;
+    m["indices"] = Base64(f16);
+  } else {
+    m["index_bits"] = 32;
+    m["indices"] = Base64(mesh.faces);
+  }
+  j["mesh"] = m;
+  json xyz = json::array(), kind = json::array(), sortie = json::array(), view = json::array(),
+       lat = json::array(), lon = json::array(), height = json::array(), ptr = json::array({0});
+  json seq = json::array(), heading = json::array(), pitch = json::array(), yaw = json::array(),
+       dir = json::array(), dindex = json::array();
+  for (size_t i = 0; i < wps.size(); ++i) {
+    const auto& w = wps[i];
+    for (int c = 0; c < 3; ++c) xyz.push_back(R2(w.local[c]));
+    kind.push_back(WaypointKindName(w.kind));
+    sortie.push_back(plan.wp_sortie[i]);
+    view.push_back(w.viewpoint);
+    lat.push_back(ctx.georeferenced ? std::round(w.lat_deg * 1e7) / 1e7 : 0.0);
+    lon.push_back(ctx.georeferenced ? std::round(w.lon_deg * 1e7) / 1e7 : 0.0);
+    height.push_back(R2(w.height_rel_m));
+    for (const auto& p : w.photos) {
+      seq.push_back(p.sequence);
+      heading.push_back(R2(p.heading_deg));
+      pitch.push_back(R2(p.pitch_deg));
+      yaw.push_back(R2(p.yaw_deg));
+      dindex.push_back(p.direction);
+      for (int c = 0; c < 3; ++c) dir.push_back(std::round(vp.directions[3 * p.direction + c] * 1e4) / 1e4);
+    }
+    ptr.push_back(seq.size());
+  }
+  j["waypoints"] = {{"xyz", xyz}, {"kind", kind}, {"sortie", sortie}, {"viewpoint", view},
+                    {"lat", lat}, {"lon", lon}, {"height", height}, {"photo_ptr", ptr}};
+  j["photos"] = {{"sequence", seq}, {"heading", heading}, {"pitch", pitch}, {"yaw", yaw},
+                 {"direction", dindex}, {"axis", dir}};
+  json homes = json::array();
+  std::map<uint32_t, json> by_home;
+  for (size_t k = 0; k < plan.sorties.size(); ++k) {
+    const auto& s = plan.sorties[k];
+    json& h = by_home[s.home];
+    if (h.is_null()) {
+      const double* p = &vp.positions[3 * s.home];
+      h = {{"viewpoint", s.home}, {"xyz", {R2(p[0]), R2(p[1]), R2(p[2])}}, {"sorties", json::array()}};
+      if (s.home == wps.front().viewpoint) {
+        const auto& t = ctx.flight.takeoff;
+        h["takeoff"] = {R2(t[0]), R2(t[1]), R2(t[2])};
+      }
+      if (s.has_latlon) h["latlon"] = {s.lat, s.lon};
+    }
+    h["sorties"].push_back(k);
+  }
+  for (auto& [v, h] : by_home) homes.push_back(h);
+  j["homes"] = homes;
+  json colours = json::array();
+  for (size_t k = 0; k < std::max<size_t>(1, plan.sorties.size()); ++k) colours.push_back(SortieColour(static_cast<int>(k)));
+  j["sortie_colours"] = colours;
+  const double pi = 3.14159265358979323846;
+  j["camera"] = {{"tan_h", std::tan(vp.camera.hfov_deg() * pi / 360.0)},
+                 {"tan_v", std::tan(vp.camera.vfov_deg() * pi / 360.0)},
+                 // Frusta at a depth that reads at the scene's scale (scene.ply uses frustum_m).
+                 {"frustum_m", R2(std::max(ctx.options->frustum_m, 0.3 * d_view))}};
+  j["kappa"] = ctx.visibility ? ctx.visibility->min_views : 0;
+  j["georeferenced"] = ctx.georeferenced;
+  return j;
+}
+
+// ---------------------------------------------------------------------------------------------
+// The first screen
+
+struct Fact { std::string label, text; };
+
+std::string PlainSummary(const ExportContext& ctx, const SortiePlan& plan, const Headers& hdr,
+                         double d_view, std::vector<std::string>* warnings) {
+  const auto& s = *ctx.surface;
+  const auto& sol = *ctx.solution;
+  const auto& vp = *ctx.viewpoints;
+  const auto& opt = *ctx.options;
+  const auto& fl = ctx.flight;
+  std::vector<Fact> facts;
+
+  // Dataset and area.
+  std::string mesh_name;
+  for (const auto& e : hdr.surface_inputs) {
+    if (e.is_object() && e.value("role", "") == "mesh") mesh_name = e.value("file", "");
+  }
+  double lo[2] = {1e300, 1e300}, hi[2] = {-1e300, -1e300};
+  for (size_t i = 0; i < s.num_vertices(); ++i) {
+    for (int c = 0; c < 2; ++c) {
+      lo[c] = std::min(lo[c], s.vertices[3 * i + c]);
+      hi[c] = std::max(hi[c], s.vertices[3 * i + c]);
+    }
+  }
+  const size_t buildings = CountBuildings(s);
+  std::string area = s.num_vertices() ? Fixed(hi[0] - lo[0], 0) + " × " + Fixed(hi[1] - lo[1], 0) + " m"
+                                      : "empty mesh";
+  facts.push_back({"Dataset", (mesh_name.empty() ? std::string("the mesh") : "<b>" + Esc(mesh_name) + "</b>") +
+                                  ": " + area + ", " + Thousands(buildings) +
+                                  (buildings == 1 ? " building" : " buildings") +
+                                  " (separate parts of the mesh above the ground), " +
+                                  Thousands(s.num_faces()) + " triangles" +
+                                  (s.crs.empty() ? ", local coordinates" : ", " + Esc(s.crs)) + "."});
+  // Image quality.
+  if (d_view > 0 && vp.camera.focal_mm > 0 && vp.camera.image_width > 0) {
+    const double gsd_cm = 100.0 * d_view * vp.camera.sensor_width_mm /
+                          (vp.camera.focal_mm * static_cast<double>(vp.camera.image_width));
+    facts.push_back({"Image detail", "about " + Fixed(gsd_cm, 2) + " cm per pixel (GSD) at the planned " +
+                                         Fixed(d_view, 0) + " m camera distance; " +
+                                         Fixed(vp.camera.image_width * vp.camera.image_height / 1e6, 0) +
+                                         " MP camera, " + Num(vp.camera.focal_mm) + " mm lens."});
+  }
+  // Photos.
+  size_t stops = 0;
+  for (const auto& w : fl.waypoints) stops += !w.photos.empty();
+  facts.push_back({"Photos", "<b>" + Thousands(fl.num_photos) + " photos</b> taken at " + Thousands(stops) +
+                                 " hover stops (" + Thousands(fl.waypoints.size()) + " waypoints in all)."});
+  // Sorties and batteries.
+  const size_t sorties = plan.sorties.size();
+  std::string profile = hdr.solution_params.value("profile", ctx.summary.value("params", nlohmann::json::object()).value("profile", ""));
+  const double battery_wh = Pick(hdr.solution_params, {"battery_wh"}, opt.battery_wh);
+  const double reserve = Pick(hdr.solution_params, {"battery_reserve"}, opt.battery_reserve);
+  const long long batteries_needed =
+      plan.from_solution ? static_cast<long long>(sorties)
+                         : ctx.summary.value("flight", nlohmann::json::object()).value("batteries", 1LL);
+  std::string drone = (profile.empty() ? std::string("drone") : "drone profile <b>" + Esc(profile) + "</b>") +
+                      ": " + Num(battery_wh) + " Wh battery, " + Fixed(100 * reserve, 0) +
+                      " % kept in reserve, so " + Num(plan.budget_j / 3600.0) + " Wh per sortie";
+  facts.push_back({"Flights", "<b>" + std::to_string(sorties) + (sorties == 1 ? " sortie" : " sorties") +
+                                  "</b>, " + std::to_string(batteries_needed) +
+                                  (batteries_needed == 1 ? " battery" : " batteries") + " (" + drone + ")."});
+  // Time and distance.
+  double total_s = 0, total_m = 0;
+  for (const auto& so : plan.sorties) { total_s += so.time_s; total_m += so.length_m; }
+  std::string per;
+  if (sorties > 1) {
+    per = "; per sortie ";
+    for (size_t k = 0; k < sorties; ++k) per += (k ? ", " : "") + Duration(plan.sorties[k].time_s);
+  }
+  facts.push_back({"Flight time", "<b>" + Duration(total_s) + "</b> in the air" + per + " (" +
+                                      Num(opt.speed_m_s) + " m/s cruise, " + Num(opt.photo_time_s) +
+                                      " s per photo)."});
+  facts.push_back({"Distance", Distance(total_m) + " flown; highest waypoint " +
+                                   Fixed(ctx.summary.value("flight", nlohmann::json::object()).value("max_height_above_takeoff_m", 0.0), 0) +
+                                   " m above the takeoff point."});
+  // Coverage.
+  if (ctx.visibility) {
+    const auto& vis = *ctx.visibility;
+    const uint32_t kappa = static_cast<uint32_t>(vis.min_views);
+    const size_t m = ctx.photo_views.size();
+    size_t enough = 0, none = 0, few = 0, missed = 0;
+    for (size_t l = 0; l < m; ++l) {
+      if (ctx.photo_views[l] >= kappa) ++enough;
+      if (!vis.constrained[l]) {
+        if (vis.view_count[l] == 0) ++none; else ++few;
+      } else if (ctx.photo_views[l] < kappa) {
+        ++missed;
+      }
+    }
+    const double md = std::max<size_t>(1, m);
+    std::string text = "<b>" + Percent(enough / md) + "</b> of the sampled surface (" +
+                       Thousands(m) + " samples) is seen by at least κ = " + std::to_string(kappa) +
+                       " photos.";
+    if (none + few > 0) {
+      text += " Not observable: " + Percent((none + few) / md) + " — " + Thousands(none) +
+              " samples no candidate camera position can see at all (hidden: narrow gaps between "
+              "buildings, under overhangs, surfaces facing down or blocked by other parts of the "
+              "mesh), " + Thousands(few) + " seen from fewer than κ candidate poses (too hidden or "
+              "too oblique for " + std::to_string(kappa) + " photos); they are left out of the "
+              "multi-view requirement.";
+    }
+    if (missed > 0) {
+      text += " " + Thousands(missed) + " observable samples get fewer than κ photos.";
+      warnings->push_back(Thousands(missed) + " samples that could be observed get fewer than κ = " +
+                          std::to_string(kappa) + " photos (the plan does not meet the coverage requirement).");
+    }
+    if (!s.face_ground.empty()) {
+      size_t ground = 0;
+      for (uint8_t g : s.face_ground) ground += g != 0;
+      if (ground > 0) {
+        text += " Ground triangles (" + Thousands(ground) + ") are " +
+                (std::any_of(s.sample_face.begin(), s.sample_face.end(),
+                             [&](uint32_t f) { return f < s.face_ground.size() && s.face_ground[f]; })
+                     ? std::string("sampled like the rest.")
+                     : std::string("not a target (not sampled)."));
+      }
+    }
+    facts.push_back({"Coverage", text});
+    if (none + few > 0 && (none + few) / md > 0.05) {
+      warnings->push_back(Percent((none + few) / md) + " of the surface cannot be observed by κ = " +
+                          std::to_string(kappa) + " photos from the candidate viewpoints.");
+    }
+  } else {
+    facts.push_back({"Coverage", "unknown: no visibility.h5 was given (--visibility), so the photos "
+                                 "seeing each sample were not counted."});
+  }
+  // Takeoff points.
+  std::string takeoff;
+  std::map<uint32_t, std::vector<size_t>> by_home;
+  for (size_t k = 0; k < sorties; ++k) by_home[plan.sorties[k].home].push_back(k);
+  for (const auto& [home, ks] : by_home) {
+    const auto& so = plan.sorties[ks.front()];
+    std::string which;
+    if (sorties > 1) {
+      which = ks.size() == 1 ? " (sortie " + std::to_string(ks[0] + 1) + ")" : " (sorties ";
+      if (ks.size() > 1) {
+        for (size_t i = 0; i < ks.size(); ++i) which += (i ? ", " : "") + std::to_string(ks[i] + 1);
+        which += ")";
+      }
+    }
+    takeoff += std::string(takeoff.empty() ? "" : "; ") +
+               (so.has_latlon ? "<b>" + LatLon(so.lat, so.lon) + "</b>" : "viewpoint " + std::to_string(home) +
+                                    " (local frame, no geographic position)") + which;
+  }
+  facts.push_back({by_home.size() > 1 ? "Takeoff points" : "Takeoff point", takeoff + "."});
+
+  // Warnings.
+  if (!sol.feasible) warnings->push_back("The solver reports the plan as infeasible (" + Esc(sol.status) + ").");
+  if (!sol.status.empty() && sol.status != "feasible" && sol.status != "optimal" && sol.feasible &&
+      sol.status.find("time") != std::string::npos) {
+    warnings->push_back("The solver stopped at its time limit (status " + Esc(sol.status) + "): a longer run may find a cheaper plan.");
+  }
+  for (size_t k = 0; k < sorties; ++k) {
+    if (plan.budget_j > 0 && plan.sorties[k].energy_j > plan.budget_j * (1 + 1e-9)) {
+      warnings->push_back("Sortie " + std::to_string(k + 1) + " needs " + Num(plan.sorties[k].energy_j / 3600) +
+                          " Wh, more than the battery budget of " + Num(plan.budget_j / 3600) + " Wh.");
+    }
+  }
+  if (!plan.from_solution && batteries_needed > 1) {
+    warnings->push_back("The plan is one flight but needs " + std::to_string(batteries_needed) +
+                        " batteries: plan sorties (optimize battery_wh) to land and swap batteries.");
+  }
+  const double max_h = ctx.summary.value("flight", nlohmann::json::object()).value("max_height_above_takeoff_m", 0.0);
+  if (max_h > 120) {
+    warnings->push_back("Waypoints up to " + Fixed(max_h, 0) + " m above takeoff: above the 120 m "
+                        "limit of the EU open category.");
+  }
+  if (ctx.graph) {
+    size_t dropped = 0;
+    for (uint8_t k : ctx.graph->kept) dropped += k == 0;
+    if (dropped > 0) {
+      warnings->push_back(Thousands(dropped) + " candidate viewpoints were dropped by the graph "
+                          "stage (unreachable from the start).");
+    }
+  }
+  for (const auto& [key, value] : s.stats) {
+    if ((key.find("buried") != std::string::npos || key.find("removed") != std::string::npos ||
+         key.find("dropped") != std::string::npos) && value > 0) {
+      warnings->push_back("Surface stage: " + Esc(key) + " = " + Num(value) + ".");
+    }
+  }
+  if (!ctx.georeferenced) {
+    warnings->push_back("The mesh is local and no geo_origin was given: no geographic coordinates.");
+  }
+
+  std::ostringstream out;
+  out << "<dl class=\"facts\">\n";
+  for (const auto& f : facts) out << "<dt>" << f.label << "</dt><dd>" << f.text << "</dd>\n";
+  out << "</dl>\n";
+  return out.str();
+}
+
+std::string SortiesTable(const SortiePlan& plan) {
+  std::ostringstream out;
+  out << "<table class=\"sorties\">\n<tr><th>sortie</th><th>home</th><th>takeoff</th><th>stops</th>"
+      << "<th>photos</th><th>length</th><th>flight time</th><th>energy</th><th>of budget B</th></tr>\n";
+  for (size_t k = 0; k < plan.sorties.size(); ++k) {
+    const auto& s = plan.sorties[k];
+    out << "<tr><td><span class=\"swatch\" style=\"background:" << SortieColour(static_cast<int>(k))
+        << "\"></span>" << k + 1 << "</td><td>viewpoint " << s.home << "</td><td>"
+        << (s.has_latlon ? LatLon(s.lat, s.lon) : std::string("–")) << "</td><td>" << s.stops
+        << "</td><td>" << s.photos << "</td><td>" << Distance(s.length_m) << "</td><td>"
+        << Duration(s.time_s) << "</td><td>" << Num(s.energy_j / 3600.0) << " Wh</td><td>"
+        << (plan.budget_j > 0 ? Percent(s.energy_j / plan.budget_j) : std::string("–")) << "</td></tr>\n";
+  }
+  out << "</table>\n";
+  return out.str();
+}
+
+// JSON for a <script> element: "</" would end it.
+std::string ScriptSafe(const std::string& text) {
+  std::string r;
+  r.reserve(text.size());
+  for (size_t i = 0; i < text.size(); ++i) {
+    if (text[i] == '<' && i + 1 < text.size() && text[i + 1] == '/') r += "<\\";
+    else r += text[i];
+  }
+  return r;
+}
+
 }  // namespace
 
 void WriteReportHtml(const ExportContext& ctx, const std::string& path) {
   std::ofstream out(path, std::ios::binary);
   if (!out) throw Error(path + ": cannot create the file");
+  const Headers hdr = ReadHeaders(ctx);
+  const double d_view = ctx.viewpoints->stats.count("d_view_m") ? ctx.viewpoints->stats.at("d_view_m") : 0.0;
+  const SortiePlan plan = BuildSorties(ctx);
+  const DisplayMesh mesh = BuildDisplayMesh(ctx);
+  std::vector<std::string> warnings;
+  const std::string summary = PlainSummary(ctx, plan, hdr, d_view, &warnings);
+
   out << "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
-      << "<title>viewtour flight report</title>\n<style>\n"
-      << "body{font-family:sans-serif;margin:24px;color:#222;max-width:1100px}"
-      << "table{border-collapse:collapse;font-size:13px}td{border:1px solid #ddd;padding:3px 8px}"
-      << "td:first-child{color:#555}h2{margin-top:28px}.note{color:#a33}svg{display:block;"
-      << "margin:8px 0;border:1px solid #eee}\n</style>\n</head>\n<body>\n"
-      << "<h1>viewtour flight report</h1>\n";
+      << "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n"
+      << "<title>viewtour flight report</title>\n<style>\n" << report_assets::kReportCss
+      << "</style>\n</head>\n<body>\n<h1>viewtour flight report</h1>\n";
   if (!ctx.visibility) {
     out << "<p class=\"note\">No visibility.h5 was given (--visibility): the per-sample view "
            "counts, their histogram and the coverage colours are not available.</p>\n";
   }
-  if (!ctx.georeferenced) {
-    out << "<p class=\"note\">The mesh is local and no geo_origin was given: no geographic "
-           "coordinates.</p>\n";
+  out << "<section id=\"summary\">\n<h2>The plan in brief</h2>\n" << summary;
+  out << "<div id=\"warnings\" class=\"" << (warnings.empty() ? "ok" : "warn") << "\">\n<h3>"
+      << (warnings.empty() ? "No warnings" : "Warnings") << "</h3>\n";
+  if (!warnings.empty()) {
+    out << "<ul>\n";
+    for (const auto& w : warnings) out << "<li>" << w << "</li>\n";
+    out << "</ul>\n";
   }
-  out << "<h2>Summary</h2>\n<table>\n";
+  out << "</div>\n</section>\n";
+
+  out << "<section id=\"view3d\">\n<h2>The plan in 3D</h2>\n"
+      << "<p class=\"hint\">Drag to orbit, right-drag or shift-drag to pan, wheel to zoom; click a "
+         "waypoint for its photos. Mesh: " << Thousands(mesh.faces.size() / 3) << " of "
+      << Thousands(mesh.original_faces) << " triangles"
+      << (mesh.cell_m > 0 ? " (simplified on a " + Fixed(mesh.cell_m, 1) + " m grid for display)" : std::string())
+      << ", coloured by photos per sample (red 0, yellow κ, green ≥ 2κ, grey: no samples).</p>\n"
+      << "<div class=\"viewer\"><div id=\"viewer-canvas\"></div>\n<div class=\"viewer-side\">\n"
+      << "<fieldset id=\"layers\"><legend>Layers</legend>\n";
+  for (const char* layer : {"mesh", "path", "waypoints", "frusta", "homes"}) {
+    out << "<label><input type=\"checkbox\" data-layer=\"" << layer << "\" checked> " << layer
+        << "</label>\n";
+  }
+  out << "</fieldset>\n<div id=\"waypoint-info\"><p class=\"hint\">No waypoint selected.</p></div>\n"
+      << "</div></div>\n<noscript><p class=\"note\">The 3D view needs JavaScript.</p></noscript>\n"
+      << "</section>\n";
+
+  out << "<section id=\"sorties\">\n<h2>Sorties</h2>\n";
+  if (!plan.from_solution) {
+    out << "<p class=\"hint\">The solution has no sorties (/sorties in solution.h5): the tour is "
+           "flown as one sortie.</p>\n";
+  }
+  out << SortiesTable(plan) << SortiesChart(plan) << "</section>\n";
+
+  out << "<section id=\"plots\">\n<h2>Coverage map</h2>\n" << CoverageMap(ctx, plan.wp_sortie)
+      << "<h2>Views per sample</h2>\n" << HistogramPlot(ctx)
+      << "<h2>Convergence</h2>\n" << ConvergencePlot(ctx)
+      << "<h2>Energy per leg</h2>\n" << EnergyPlot(ctx) << "</section>\n";
+
+  out << "<details id=\"details\">\n<summary>All figures (as in summary.json)</summary>\n<table>\n";
   std::vector<std::pair<std::string, std::string>> rows;
   nlohmann::json ordered = nlohmann::json::object();
   for (const char* k : {"solution", "flight", "counts", "coverage", "georef"}) {
@@ -356,12 +1095,12 @@ void WriteReportHtml(const ExportContext& ctx, const std::string& path) {
   }
   Flatten(ordered, "", &rows);
   for (const auto& [k, v] : rows) out << "<tr><td>" << Esc(k) << "</td><td>" << Esc(v) << "</td></tr>\n";
-  out << "</table>\n";
-  out << "<h2>Convergence</h2>\n" << ConvergencePlot(ctx);
-  out << "<h2>Views per sample</h2>\n" << HistogramPlot(ctx);
-  out << "<h2>Coverage map</h2>\n" << CoverageMap(ctx);
-  out << "<h2>Energy per leg</h2>\n" << EnergyPlot(ctx);
-  out << "</body>\n</html>\n";
+  out << "</table>\n</details>\n";
+
+  out << "<script type=\"application/json\" id=\"viewtour-data\">"
+      << ScriptSafe(SceneData(ctx, plan, mesh, d_view).dump()) << "</script>\n"
+      << "<script>\n" << report_assets::kThreeJs << "\n</script>\n"
+      << "<script>\n" << report_assets::kViewerJs << "\n</script>\n</body>\n</html>\n";
   out.flush();
   if (!out) throw Error(path + ": write failed");
 }

@@ -15,6 +15,7 @@ namespace viewtour {
 
 struct ExportContext {
   const ExportOptions* options = nullptr;
+  const ExportInputs* inputs = nullptr;  // the input paths (the report reads their headers)
   const SurfaceData* surface = nullptr;
   const ViewpointsData* viewpoints = nullptr;
   const GraphData* graph = nullptr;

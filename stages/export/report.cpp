@@ -836,7 +836,12 @@ std::string PlainSummary(const ExportContext& ctx, const SortiePlan& plan, const
   facts.push_back({"Dataset", (mesh_name.empty() ? std::string("the mesh") : "<b>" + Esc(mesh_name) + "</b>") +
                                   ": " + area + ", " + Thousands(buildings) +
                                   (buildings == 1 ? " building" : " buildings") +
-                                  " (separate parts of the mesh above the ground), " +
+                                  " (separate parts of the mesh above the ground" +
+                                  (s.stats.count("city_objects_used")
+                                       ? "; " + Thousands(static_cast<long long>(s.stats.at("city_objects_used"))) +
+                                             " CityJSON objects used"
+                                       : std::string()) +
+                                  "), " +
                                   Thousands(s.num_faces()) + " triangles" +
                                   (s.crs.empty() ? ", local coordinates" : ", " + Esc(s.crs)) + "."});
   // Image quality.
@@ -923,6 +928,10 @@ std::string PlainSummary(const ExportContext& ctx, const SortiePlan& plan, const
                      : std::string("not a target (not sampled)."));
       }
     }
+    if (s.stats.count("faces_downward_unsampled") && s.stats.at("faces_downward_unsampled") > 0) {
+      text += " " + Thousands(static_cast<long long>(s.stats.at("faces_downward_unsampled"))) +
+              " triangles facing down (undersides no drone camera sees) are not sampled.";
+    }
     facts.push_back({"Coverage", text});
     if (none + few > 0 && (none + few) / md > 0.05) {
       warnings->push_back(Percent((none + few) / md) + " of the surface cannot be observed by κ = " +
@@ -956,7 +965,10 @@ std::string PlainSummary(const ExportContext& ctx, const SortiePlan& plan, const
   if (!sol.feasible) warnings->push_back("The solver reports the plan as infeasible (" + Esc(sol.status) + ").");
   if (!sol.status.empty() && sol.status != "feasible" && sol.status != "optimal" && sol.feasible &&
       sol.status.find("time") != std::string::npos) {
-    warnings->push_back("The solver stopped at its time limit (status " + Esc(sol.status) + "): a longer run may find a cheaper plan.");
+    const double limit = Pick(hdr.solution_params, {"time_limit"}, 0);
+    warnings->push_back("The solver stopped at its time limit" +
+                        (limit > 0 ? " of " + Num(limit) + " s" : std::string()) +
+                        ": a longer run may find a cheaper plan.");
   }
   for (size_t k = 0; k < sorties; ++k) {
     if (plan.budget_j > 0 && plan.sorties[k].energy_j > plan.budget_j * (1 + 1e-9)) {
@@ -981,11 +993,19 @@ std::string PlainSummary(const ExportContext& ctx, const SortiePlan& plan, const
                           "stage (unreachable from the start).");
     }
   }
+  std::string left_out;
   for (const auto& [key, value] : s.stats) {
     if ((key.find("buried") != std::string::npos || key.find("removed") != std::string::npos ||
          key.find("dropped") != std::string::npos) && value > 0) {
-      warnings->push_back("Surface stage: " + Esc(key) + " = " + Num(value) + ".");
+      std::string what = key == "enclosed_samples_dropped" ? "enclosed by other parts of the mesh"
+                         : key == "buried_samples_dropped" ? "buried under other geometry"
+                                                           : Esc(key);
+      left_out += (left_out.empty() ? "" : ", ") + Thousands(std::llround(value)) + " " + what;
     }
+  }
+  if (!left_out.empty()) {
+    warnings->push_back("Samples left out by the surface stage (no camera could see them): " +
+                        left_out + ".");
   }
   if (!ctx.georeferenced) {
     warnings->push_back("The mesh is local and no geo_origin was given: no geographic coordinates.");

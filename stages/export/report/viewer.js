@@ -142,9 +142,10 @@
         out.push(apex, corners[k], corners[k], corners[(k + 1) % 4]);
       }
     }
-    function segments(points, colour) {
+    function segments(points, colour, opacity) {
       const g = new THREE.BufferGeometry().setFromPoints(points);
-      return new THREE.LineSegments(g, new THREE.LineBasicMaterial({ color: colour }));
+      const transparent = opacity !== undefined && opacity < 1;
+      return new THREE.LineSegments(g, new THREE.LineBasicMaterial({ color: colour, transparent, opacity: transparent ? opacity : 1 }));
     }
     const bySortie = new Map();
     for (let i = 0; i < nwp; ++i) {
@@ -154,7 +155,7 @@
         frustum(i, j, bySortie.get(k));
       }
     }
-    for (const [k, points] of bySortie) layers.frusta.add(segments(points, sortieColour(k)));
+    for (const [k, points] of bySortie) layers.frusta.add(segments(points, sortieColour(k), 0.35));
 
     // Homes: a cone on the takeoff point (or under the home viewpoint) and a line up to it.
     for (const h of data.homes) {

@@ -38,7 +38,9 @@ const char* const kSortieColours[] = {"#1f77b4", "#d62728", "#2ca02c", "#9467bd"
 std::string SortieColour(int k) { return kSortieColours[std::max(0, k) % 10]; }
 
 // The mesh shown in the 3D view has at most this many triangles (vertex clustering above it).
-constexpr size_t kMaxDisplayFaces = 30000;
+constexpr size_t kMaxDisplayFaces = 35000;
+// Above this many photos the frusta layer starts switched off.
+constexpr size_t kFrustaShown = 400;
 
 
 std::string Esc(const std::string& s) {
@@ -453,24 +455,6 @@ Headers ReadHeaders(const ExportContext& ctx) {
 // ---------------------------------------------------------------------------------------------
 // Sorties
 
-// The sortie of every waypoint: waypoint i is reached by tour leg w.leg, i.e. it lies on the way
-// to tour position w.leg + 1, which belongs to the sortie whose first stop is at or before it
-// (the start belongs to sortie 0). One sortie when the solution has no /sorties.
-std::vector<int> WaypointSorties(const ExportContext& ctx) {
-  const auto& sol = *ctx.solution;
-  const auto& wps = ctx.flight.waypoints;
-  std::vector<int> out(wps.size(), 0);
-  const size_t count = sol.num_sorties();
-  if (count <= 1 || sol.sortie_first.size() != count + 1) return out;
-  for (size_t i = 0; i < wps.size(); ++i) {
-    const long long pos = wps[i].leg + 1;
-    size_t k = 0;
-    while (k + 1 < count && pos >= static_cast<long long>(sol.sortie_first[k + 1])) ++k;
-    out[i] = static_cast<int>(k);
-  }
-  return out;
-}
-
 struct SortieInfo {
   uint32_t home = 0;        // viewpoint
   double energy_j = 0;
@@ -482,66 +466,50 @@ struct SortieInfo {
 };
 
 struct SortiePlan {
-  std::vector<int> wp_sortie;
+  std::vector<int> wp_sortie;  // sortie of every waypoint
   std::vector<SortieInfo> sorties;
-  double budget_j = 0;      // energy budget B per sortie (usable part of one battery)
-  bool from_solution = false;  // /sorties in solution.h5 (else the whole tour is one sortie)
+  double budget_j = 0;         // energy budget B per sortie (usable part of one battery)
+  bool planned = false;        // the solution was planned in sorties (a battery budget)
 };
 
+// The sorties of the flight (stage export's, flight.h), with the figures of summary.json's
+// `sorties` list (energy with hover, flight time, takeoff lat/lon) where it has them.
 SortiePlan BuildSorties(const ExportContext& ctx) {
-  const auto& sol = *ctx.solution;
-  const auto& opt = *ctx.options;
-  const auto& wps = ctx.flight.waypoints;
+  const auto& fl = ctx.flight;
+  const nlohmann::json& flight = ctx.summary.value("flight", nlohmann::json::object());
   SortiePlan plan;
-  plan.wp_sortie = WaypointSorties(ctx);
-  const size_t count = std::max<size_t>(1, sol.num_sorties());
-  plan.from_solution = sol.num_sorties() >= 1 && sol.sortie_first.size() == sol.num_sorties() + 1;
-  plan.sorties.resize(count);
-  plan.budget_j = sol.battery_budget_j > 0 ? sol.battery_budget_j
-                                           : opt.battery_wh * 3600.0 * (1.0 - opt.battery_reserve);
-  for (size_t i = 0; i < wps.size(); ++i) {
-    SortieInfo& s = plan.sorties[std::min<size_t>(plan.wp_sortie[i], count - 1)];
-    if (i > 0) {
-      double d2 = 0;
-      for (int c = 0; c < 3; ++c) d2 += std::pow(wps[i].local[c] - wps[i - 1].local[c], 2);
-      s.length_m += std::sqrt(d2);
-    }
-    s.photos += wps[i].photos.size();
-    if (!wps[i].photos.empty()) ++s.stops;
-  }
+  for (const auto& w : fl.waypoints) plan.wp_sortie.push_back(w.sortie);
+  plan.planned = ctx.solution->battery_budget_j > 0;
+  plan.budget_j = Pick(flight, {"budget_j"}, ctx.solution->battery_budget_j);
+  const double speed = Pick(flight, {"cruise_speed_m_s", "speed_m_s"}, ctx.options->drone.cruise_speed_m_s);
+  const double photo_s = Pick(flight, {"photo_time_s"}, ctx.options->drone.photo_time_s);
   const nlohmann::json listed = ctx.summary.contains("sorties") ? ctx.summary.at("sorties")
                                                                 : nlohmann::json::array();
-  for (size_t k = 0; k < count; ++k) {
-    SortieInfo& s = plan.sorties[k];
-    s.home = plan.from_solution ? sol.sortie_home[k] : 0;
-    s.time_s = s.length_m / opt.speed_m_s + static_cast<double>(s.photos) * opt.photo_time_s;
-    if (plan.from_solution && sol.sortie_energy_j.size() == count) {
-      s.energy_j = sol.sortie_energy_j[k];
-    } else {
-      s.energy_j = ctx.flight.energy_j + opt.hover_power_w * s.photos * opt.photo_time_s;
-    }
-    if (s.home == ctx.flight.waypoints.front().viewpoint && ctx.georeferenced) {
+  for (size_t k = 0; k < fl.sorties.size(); ++k) {
+    const FlightSortie& f = fl.sorties[k];
+    SortieInfo s;
+    s.home = f.home;
+    s.length_m = f.path_length_m;
+    s.photos = f.photos;
+    s.stops = f.stops;
+    s.energy_j = f.energy_j;
+    s.time_s = f.path_length_m / speed + static_cast<double>(f.photos) * photo_s;
+    if (ctx.georeferenced) {
       s.has_latlon = true;
-      s.lat = ctx.takeoff_lat_deg;
-      s.lon = ctx.takeoff_lon_deg;
-    } else if (ctx.georeferenced) {
-      for (const auto& w : wps) {
-        if (w.viewpoint == s.home) { s.has_latlon = true; s.lat = w.lat_deg; s.lon = w.lon_deg; break; }
-      }
+      s.lat = f.takeoff_lat_deg;
+      s.lon = f.takeoff_lon_deg;
     }
-    // summary.json's own list of sorties (stage export), where it has one, wins.
-    if (listed.is_array() && listed.size() == count) {
+    if (listed.is_array() && listed.size() == fl.sorties.size() && listed[k].is_object()) {
       const auto& e = listed[k];
-      s.energy_j = Pick(e, {"energy_j"}, Pick(e, {"energy_wh"}, s.energy_j / 3600.0) * 3600.0);
-      s.time_s = Pick(e, {"flight_time_s", "time_s"}, s.time_s);
-      s.length_m = Pick(e, {"length_m", "distance_m"}, s.length_m);
-      s.photos = static_cast<size_t>(Pick(e, {"photos"}, static_cast<double>(s.photos)));
-      const nlohmann::json home = e.contains("home") && e.at("home").is_object() ? e.at("home") : e;
-      double lat = Pick(home, {"home_lat_deg", "lat_deg", "lat"}, NAN);
-      double lon = Pick(home, {"home_lon_deg", "lon_deg", "lon"}, NAN);
+      s.energy_j = Pick(e, {"energy_j"}, s.energy_j);
+      s.time_s = Pick(e, {"flight_time_s"}, s.time_s);
+      s.length_m = Pick(e, {"length_m"}, s.length_m);
+      double lat = Pick(e, {"home_lat_deg"}, NAN), lon = Pick(e, {"home_lon_deg"}, NAN);
       if (std::isfinite(lat) && std::isfinite(lon)) { s.has_latlon = true; s.lat = lat; s.lon = lon; }
     }
+    plan.sorties.push_back(s);
   }
+  if (plan.sorties.empty()) plan.sorties.emplace_back();
   return plan;
 }
 
@@ -584,6 +552,7 @@ struct DisplayMesh {
   std::vector<uint8_t> views;     // F': mean photos per sample of the face, 255 = no samples
   size_t original_faces = 0;
   double cell_m = 0;              // vertex-clustering cell (0 = the mesh as it is)
+  bool ground_only = false;       // only ground triangles were simplified
 };
 
 // Photos per face: the mean of the solution's photos seeing each of its samples. Above
@@ -638,19 +607,35 @@ DisplayMesh BuildDisplayMesh(const ExportContext& ctx) {
       double x = u[1] * v[2] - u[2] * v[1], y = u[2] * v[0] - u[0] * v[2], z = u[0] * v[1] - u[1] * v[0];
       area += 0.5 * std::sqrt(x * x + y * y + z * z);
     }
-    double cell = std::max(0.05, 0.5 * std::sqrt(area / kMaxDisplayFaces));
-    for (int iter = 0; iter < 60 && out_faces.size() > kMaxDisplayFaces; ++iter, cell *= 1.25) {
-      std::unordered_map<uint64_t, uint32_t> ids;
-      for (size_t i = 0; i < nv; ++i) {
-        uint64_t key = 0;
-        for (int c = 0; c < 3; ++c) {
-          key = key * 2097152 + static_cast<uint64_t>(std::floor((s.vertices[3 * i + c] - lo[c]) / cell)) % 2097152;
+    // Ground first: vertices of non-ground triangles stay while only the terrain is clustered
+    // (it is context, grey, and usually the finer part of a city tile); then everything.
+    std::vector<uint8_t> keep(nv, 0);
+    bool any_ground = false;
+    for (size_t f = 0; f < nf; ++f) {
+      const bool ground = f < s.face_ground.size() && s.face_ground[f];
+      any_ground = any_ground || ground;
+      if (!ground) for (int k = 0; k < 3; ++k) keep[s.faces[3 * f + k]] = 1;
+    }
+    for (int phase = any_ground ? 0 : 1; phase < 2 && out_faces.size() > kMaxDisplayFaces; ++phase) {
+      double cell = std::max(0.05, 0.5 * std::sqrt(area / kMaxDisplayFaces));
+      for (int iter = 0; iter < 40 && out_faces.size() > kMaxDisplayFaces; ++iter, cell *= 1.25) {
+        std::unordered_map<uint64_t, uint32_t> ids;
+        for (size_t i = 0; i < nv; ++i) {
+          uint64_t key = 0;
+          if (phase == 0 && keep[i]) {
+            key = (uint64_t{1} << 63) | i;  // a cluster of its own
+          } else {
+            for (int c = 0; c < 3; ++c) {
+              key = key * 2097152 + static_cast<uint64_t>(std::floor((s.vertices[3 * i + c] - lo[c]) / cell)) % 2097152;
+            }
+          }
+          cluster[i] = ids.emplace(key, static_cast<uint32_t>(ids.size())).first->second;
         }
-        cluster[i] = ids.emplace(key, static_cast<uint32_t>(ids.size())).first->second;
+        clusters = ids.size();
+        collect(clusters);
+        d.cell_m = cell;
+        d.ground_only = phase == 0;
       }
-      clusters = ids.size();
-      collect(clusters);
-      d.cell_m = cell;
     }
   }
   // Positions: each cluster at the mean of its vertices (the vertices themselves when unclustered).
@@ -781,8 +766,8 @@ nlohmann::json SceneData(const ExportContext& ctx, const SortiePlan& plan, const
     if (h.is_null()) {
       const double* p = &vp.positions[3 * s.home];
       h = {{"viewpoint", s.home}, {"xyz", {R2(p[0]), R2(p[1]), R2(p[2])}}, {"sorties", json::array()}};
-      if (s.home == wps.front().viewpoint) {
-        const auto& t = ctx.flight.takeoff;
+      if (k < ctx.flight.sorties.size()) {
+        const auto& t = ctx.flight.sorties[k].takeoff;
         h["takeoff"] = {R2(t[0]), R2(t[1]), R2(t[2])};
       }
       if (s.has_latlon) h["latlon"] = {s.lat, s.lon};
@@ -833,17 +818,15 @@ std::string PlainSummary(const ExportContext& ctx, const SortiePlan& plan, const
   const size_t buildings = CountBuildings(s);
   std::string area = s.num_vertices() ? Fixed(hi[0] - lo[0], 0) + " × " + Fixed(hi[1] - lo[1], 0) + " m"
                                       : "empty mesh";
+  std::string parts = Thousands(buildings) + (buildings == 1 ? " building" : " buildings") +
+                      " (separate parts of the mesh above the ground)";
+  if (s.stats.count("city_objects_used")) {
+    parts = Thousands(std::llround(s.stats.at("city_objects_used"))) + " CityJSON objects (" +
+            Thousands(buildings) + " separate parts above the ground)";
+  }
   facts.push_back({"Dataset", (mesh_name.empty() ? std::string("the mesh") : "<b>" + Esc(mesh_name) + "</b>") +
-                                  ": " + area + ", " + Thousands(buildings) +
-                                  (buildings == 1 ? " building" : " buildings") +
-                                  " (separate parts of the mesh above the ground" +
-                                  (s.stats.count("city_objects_used")
-                                       ? "; " + Thousands(static_cast<long long>(s.stats.at("city_objects_used"))) +
-                                             " CityJSON objects used"
-                                       : std::string()) +
-                                  "), " +
-                                  Thousands(s.num_faces()) + " triangles" +
-                                  (s.crs.empty() ? ", local coordinates" : ", " + Esc(s.crs)) + "."});
+                                  ": " + area + ", " + parts + ", " + Thousands(s.num_faces()) +
+                                  " triangles" + (s.crs.empty() ? ", local coordinates" : ", " + Esc(s.crs)) + "."});
   // Image quality.
   if (d_view > 0 && vp.camera.focal_mm > 0 && vp.camera.image_width > 0) {
     const double gsd_cm = 100.0 * d_view * vp.camera.sensor_width_mm /
@@ -860,15 +843,16 @@ std::string PlainSummary(const ExportContext& ctx, const SortiePlan& plan, const
                                  " hover stops (" + Thousands(fl.waypoints.size()) + " waypoints in all)."});
   // Sorties and batteries.
   const size_t sorties = plan.sorties.size();
-  std::string profile = hdr.solution_params.value("profile", ctx.summary.value("params", nlohmann::json::object()).value("profile", ""));
-  const double battery_wh = Pick(hdr.solution_params, {"battery_wh"}, opt.battery_wh);
-  const double reserve = Pick(hdr.solution_params, {"battery_reserve"}, opt.battery_reserve);
+  const nlohmann::json& flight = ctx.summary.value("flight", nlohmann::json::object());
+  const std::string profile = flight.value("profile", hdr.solution_params.value("profile", std::string()));
+  const double battery_wh = Pick(flight, {"battery_wh"}, opt.drone.battery_wh);
+  const double reserve = Pick(flight, {"battery_reserve"}, opt.drone.battery_reserve);
   const long long batteries_needed =
-      plan.from_solution ? static_cast<long long>(sorties)
-                         : ctx.summary.value("flight", nlohmann::json::object()).value("batteries", 1LL);
+      static_cast<long long>(Pick(flight, {"batteries"}, static_cast<double>(sorties)));
   std::string drone = (profile.empty() ? std::string("drone") : "drone profile <b>" + Esc(profile) + "</b>") +
                       ": " + Num(battery_wh) + " Wh battery, " + Fixed(100 * reserve, 0) +
-                      " % kept in reserve, so " + Num(plan.budget_j / 3600.0) + " Wh per sortie";
+                      " % kept in reserve" +
+                      (plan.budget_j > 0 ? ", so " + Num(plan.budget_j / 3600.0) + " Wh per sortie" : std::string());
   facts.push_back({"Flights", "<b>" + std::to_string(sorties) + (sorties == 1 ? " sortie" : " sorties") +
                                   "</b>, " + std::to_string(batteries_needed) +
                                   (batteries_needed == 1 ? " battery" : " batteries") + " (" + drone + ")."});
@@ -881,7 +865,8 @@ std::string PlainSummary(const ExportContext& ctx, const SortiePlan& plan, const
     for (size_t k = 0; k < sorties; ++k) per += (k ? ", " : "") + Duration(plan.sorties[k].time_s);
   }
   facts.push_back({"Flight time", "<b>" + Duration(total_s) + "</b> in the air" + per + " (" +
-                                      Num(opt.speed_m_s) + " m/s cruise, " + Num(opt.photo_time_s) +
+                                      Num(Pick(flight, {"cruise_speed_m_s", "speed_m_s"}, opt.drone.cruise_speed_m_s)) +
+                                      " m/s cruise, " + Num(Pick(flight, {"photo_time_s"}, opt.drone.photo_time_s)) +
                                       " s per photo)."});
   facts.push_back({"Distance", Distance(total_m) + " flown; highest waypoint " +
                                    Fixed(ctx.summary.value("flight", nlohmann::json::object()).value("max_height_above_takeoff_m", 0.0), 0) +
@@ -970,13 +955,13 @@ std::string PlainSummary(const ExportContext& ctx, const SortiePlan& plan, const
                         (limit > 0 ? " of " + Num(limit) + " s" : std::string()) +
                         ": a longer run may find a cheaper plan.");
   }
-  for (size_t k = 0; k < sorties; ++k) {
+  for (size_t k = 0; k < sorties && plan.planned; ++k) {
     if (plan.budget_j > 0 && plan.sorties[k].energy_j > plan.budget_j * (1 + 1e-9)) {
       warnings->push_back("Sortie " + std::to_string(k + 1) + " needs " + Num(plan.sorties[k].energy_j / 3600) +
                           " Wh, more than the battery budget of " + Num(plan.budget_j / 3600) + " Wh.");
     }
   }
-  if (!plan.from_solution && batteries_needed > 1) {
+  if (!plan.planned && sorties == 1 && batteries_needed > 1) {
     warnings->push_back("The plan is one flight but needs " + std::to_string(batteries_needed) +
                         " batteries: plan sorties (optimize battery_wh) to land and swap batteries.");
   }
@@ -995,7 +980,8 @@ std::string PlainSummary(const ExportContext& ctx, const SortiePlan& plan, const
   }
   std::string left_out;
   for (const auto& [key, value] : s.stats) {
-    if ((key.find("buried") != std::string::npos || key.find("removed") != std::string::npos ||
+    if (key.find("samples") != std::string::npos &&
+        (key.find("buried") != std::string::npos || key.find("removed") != std::string::npos ||
          key.find("dropped") != std::string::npos) && value > 0) {
       std::string what = key == "enclosed_samples_dropped" ? "enclosed by other parts of the mesh"
                          : key == "buried_samples_dropped" ? "buried under other geometry"
@@ -1080,12 +1066,19 @@ void WriteReportHtml(const ExportContext& ctx, const std::string& path) {
       << "<p class=\"hint\">Drag to orbit, right-drag or shift-drag to pan, wheel to zoom; click a "
          "waypoint for its photos. Mesh: " << Thousands(mesh.faces.size() / 3) << " of "
       << Thousands(mesh.original_faces) << " triangles"
-      << (mesh.cell_m > 0 ? " (simplified on a " + Fixed(mesh.cell_m, 1) + " m grid for display)" : std::string())
+      << (mesh.cell_m > 0 ? std::string(mesh.ground_only ? " (the ground" : " (the mesh") +
+                                " simplified on a " + Fixed(mesh.cell_m, 1) + " m grid for display)"
+                          : std::string())
       << ", coloured by photos per sample (red 0, yellow κ, green ≥ 2κ, grey: no samples).</p>\n"
       << "<div class=\"viewer\"><div id=\"viewer-canvas\"></div>\n<div class=\"viewer-side\">\n"
       << "<fieldset id=\"layers\"><legend>Layers</legend>\n";
+  // Frusta of every photo clutter a city-scale view: off by default above kFrustaShown photos
+  // (a selected waypoint's frusta are always drawn).
+  const bool frusta = ctx.flight.num_photos <= kFrustaShown;
   for (const char* layer : {"mesh", "path", "waypoints", "frusta", "homes"}) {
-    out << "<label><input type=\"checkbox\" data-layer=\"" << layer << "\" checked> " << layer
+    const bool on = std::string(layer) != "frusta" || frusta;
+    out << "<label><input type=\"checkbox\" data-layer=\"" << layer << "\"" << (on ? " checked" : "")
+        << "> " << layer << (on ? "" : " (" + Thousands(ctx.flight.num_photos) + " photos)")
         << "</label>\n";
   }
   out << "</fieldset>\n<div id=\"waypoint-info\"><p class=\"hint\">No waypoint selected.</p></div>\n"
@@ -1093,9 +1086,9 @@ void WriteReportHtml(const ExportContext& ctx, const std::string& path) {
       << "</section>\n";
 
   out << "<section id=\"sorties\">\n<h2>Sorties</h2>\n";
-  if (!plan.from_solution) {
-    out << "<p class=\"hint\">The solution has no sorties (/sorties in solution.h5): the tour is "
-           "flown as one sortie.</p>\n";
+  if (!plan.planned) {
+    out << "<p class=\"hint\">The solution was planned without a battery budget (optimize "
+           "battery_wh 0): the tour is one sortie; the chart compares it with one battery's budget.</p>\n";
   }
   out << SortiesTable(plan) << SortiesChart(plan) << "</section>\n";
 

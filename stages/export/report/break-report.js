@@ -18,8 +18,8 @@ const dir = fs.mkdtempSync(path.join(os.tmpdir(), 'viewtour-broken-'));
 const cases = [
   { name: 'no-render', why: 'the scene is never drawn (no console error): only the pixel check sees it',
     from: 'renderer.render(scene, camera);', to: '/* broken on purpose */', expect: 'blank' },
-  { name: 'empty-scene', why: 'every layer is hidden from the start',
-    from: "scene.add(layers[name]);", to: "scene.add(layers[name]); layers[name].visible = false;", expect: 'blank' },
+  { name: 'empty-scene', why: 'no layer is added to the scene (rendered, but nothing to draw)',
+    from: "scene.add(layers[name]);", to: "void layers[name];", expect: 'blank' },
   { name: 'exception', why: 'the viewer throws',
     from: "if (typeof THREE === 'undefined')", to: "null.broken; if (typeof THREE === 'undefined')", expect: '3D view' },
   { name: 'no-three', why: 'the three.js bundle is missing',

@@ -124,14 +124,14 @@ let current = '';
 const failed = [];
 function fail(text) { failures.push(text); }
 
-async function screenshot(selector) {
+async function screenshot(selector, scale = 1) {
   const rect = await evaluate(`(() => { const e = document.querySelector(${JSON.stringify(selector)});
     if (!e) return null; e.scrollIntoView({block: 'center'}); const r = e.getBoundingClientRect();
     return {x: r.left + window.scrollX, y: r.top + window.scrollY, width: r.width, height: r.height}; })()`);
   if (!rect || rect.width < 10 || rect.height < 10) return null;
   await sleep(300);
   const r = await send('Page.captureScreenshot', { format: 'png', captureBeyondViewport: true,
-    clip: { x: rect.x, y: rect.y, width: rect.width, height: rect.height, scale: 1 } });
+    clip: { x: rect.x, y: rect.y, width: rect.width, height: rect.height, scale } });
   return Buffer.from(r.data, 'base64');
 }
 
@@ -238,8 +238,10 @@ async function checkPage(report) {
   // A non-blank canvas: a screenshot of the 3D view must show the scene over the background.
   const bg = [242, 244, 247];
   if (doc.canvas && state && state.ready) {
-    const png = await screenshot('#view3d');
-    if (shots && png) fs.writeFileSync(path.join(shots, 'view3d.png'), png);
+    if (shots) {
+      const png = await screenshot('#view3d', 0.75);
+      if (png) fs.writeFileSync(path.join(shots, 'view3d.png'), png);
+    }
     const canvasPng = await screenshot('#viewer-canvas canvas');
     if (!canvasPng) fail('the 3D canvas has no size');
     else {

@@ -84,11 +84,13 @@
       layers.mesh.add(new THREE.Mesh(g, new THREE.MeshLambertMaterial({ vertexColors: true, side: THREE.DoubleSide })));
     }
     const P = (i) => new THREE.Vector3(wp.xyz[3 * i], wp.xyz[3 * i + 1], wp.xyz[3 * i + 2]);
+    const meshBox = box.clone();  // the mesh alone, before the waypoints: what the view frames
     for (let i = 0; i < nwp; ++i) box.expandByPoint(P(i));
     if (box.isEmpty()) box.expandByPoint(new THREE.Vector3(0, 0, 0));
-    const size = box.getSize(new THREE.Vector3());
-    const diag = Math.max(1, size.length());
-    const centre = box.getCenter(new THREE.Vector3());
+    const frame = meshBox.isEmpty() ? box : meshBox;
+    const diag = Math.max(1, box.getSize(new THREE.Vector3()).length());
+    const view = Math.max(1, frame.getSize(new THREE.Vector3()).length());
+    const centre = frame.getCenter(new THREE.Vector3());
 
     // The flight path: each leg in the colour of the sortie it belongs to.
     if (nwp > 1) {
@@ -105,7 +107,7 @@
     }
 
     // Waypoints: spheres (start black and larger, transit and return small and grey).
-    const radius = Math.max(0.25, diag * 0.0035);
+    const radius = Math.max(0.25, Math.min(diag * 0.0035, 2.5));
     const sphere = new THREE.SphereGeometry(radius, 12, 8);
     const dots = new THREE.InstancedMesh(sphere, new THREE.MeshLambertMaterial(), Math.max(1, nwp));
     const mat = new THREE.Matrix4();
@@ -183,7 +185,7 @@
     const width = container.clientWidth || 800, height = container.clientHeight || 600;
     const camera = new THREE.PerspectiveCamera(45, width / height, diag / 2000, diag * 20);
     camera.up.set(0, 0, 1);
-    camera.position.copy(centre).add(new THREE.Vector3(0.55, -0.75, 0.6).multiplyScalar(diag * 0.85));
+    camera.position.copy(centre).add(new THREE.Vector3(0.45, -0.7, 0.55).multiplyScalar(view * 0.95));
     const renderer = new THREE.WebGLRenderer({ antialias: true });
     renderer.setPixelRatio(window.devicePixelRatio || 1);
     renderer.setSize(width, height);
@@ -207,6 +209,7 @@
       render();
     });
     for (const box of document.querySelectorAll('#layers input[data-layer]')) {
+      layers[box.dataset.layer].visible = box.checked;
       box.addEventListener('change', () => {
         layers[box.dataset.layer].visible = box.checked;
         render();

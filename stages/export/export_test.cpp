@@ -792,11 +792,10 @@ TEST(ExportRealTile, DenHaagPlanLandsInDenHaag) {
   // The surface stage built beside this test, or the one named by VIEWTOUR_SURFACE_EXE.
   fs::path surface_exe = fs::path(VIEWTOUR_BIN_DIR) / "viewtour-surface";
   if (const char* env = std::getenv("VIEWTOUR_SURFACE_EXE")) surface_exe = env;
-  const fs::path tile = fs::path(VIEWTOUR_SHARED_DATASETS) / "denhaag_tile01_lod2_terrain" /
+  const fs::path tile = fs::path(VIEWTOUR_DATASETS_DIR) / "denhaag_tile01_lod2_terrain" /
                         "DenHaag_01.city.json";
-  if (!fs::exists(surface_exe) || !fs::exists(tile)) {
-    GTEST_SKIP() << "viewtour-surface or the Den Haag tile is not available";
-  }
+  ASSERT_TRUE(fs::exists(tile)) << "missing dataset " << tile << " (datasets/ is part of the repository)";
+  if (!fs::exists(surface_exe)) GTEST_SKIP() << "viewtour-surface is not built in " << surface_exe.parent_path();
   fs::path root = fs::temp_directory_path() / ("viewtour_export_real_" + std::to_string(getpid()));
   fs::remove_all(root);
   fs::create_directories(root);
@@ -1255,6 +1254,13 @@ TEST(ExportSorties, OneSortieMissionsAreUnchanged) {
   check(root / "one");
   EXPECT_EQ(r.summary["sorties"].size(), 1u);
   EXPECT_NEAR(r.summary["sorties"][0]["solution_energy_j"].get<double>(), sol.energy_j, 1e-3);
+  // battery_wh 0 (unlimited): no shares, one battery, the same missions.
+  opt.drone.battery_wh = 0;
+  auto u = RunExport(opt, Inputs(sc, root / "unlimited"));
+  check(root / "unlimited");
+  EXPECT_TRUE(u.summary["sorties"][0]["battery_share"].is_null());
+  EXPECT_TRUE(u.summary["sorties"][0]["budget_share"].is_null());
+  EXPECT_EQ(u.summary["flight"]["batteries"], 1);
   fs::remove_all(root);
 }
 
@@ -1488,6 +1494,12 @@ TEST(ExportSorties, EveryFormatHoldsOneMissionPerSortie) {
     ++folders;
   }
   EXPECT_EQ(folders, 3u);
+  std::set<std::string> styles;
+  for (auto* st = kml.RootElement()->FirstChildElement("Document")->FirstChildElement("Style"); st;
+       st = st->NextSiblingElement("Style")) {
+    styles.insert(st->FirstChildElement("LineStyle")->FirstChildElement("color")->GetText());
+  }
+  EXPECT_EQ(styles.size(), 3u);  // a colour per sortie
 
   // GeoJSON: a sortie on every feature, one path per sortie.
   json g = json::parse(ReadText(out / "flight.geojson"));

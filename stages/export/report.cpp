@@ -31,11 +31,9 @@ extern const char kReportCss[];
 
 namespace {
 
-// Sortie colours: the same in the 3D view (viewer.js reads them from the data), the 2D map and
-// the sorties chart. Cycled beyond ten sorties.
-const char* const kSortieColours[] = {"#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e",
-                                      "#17becf", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22"};
-std::string SortieColour(int k) { return kSortieColours[std::max(0, k) % 10]; }
+// Sortie colours: export's one palette (writers.h), the same in the 3D view (viewer.js reads
+// them from the data), the 2D map, the sorties chart, KML and scene.ply.
+std::string SortieColour(int k) { return SortieColourHex(static_cast<size_t>(std::max(0, k))); }
 
 // The mesh shown in the 3D view has at most this many triangles (vertex clustering above it).
 constexpr size_t kMaxDisplayFaces = 35000;

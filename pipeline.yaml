@@ -12,6 +12,12 @@ camera:
   image_width: 5472
   image_height: 3648
 
+# Shared drone (SPEC 2.7): passed to every stage that declares the key (viewpoints takes the
+# gimbal range; optimize and export the battery, hover and mission figures). Profiles and their
+# published figures: docs/sorties.md.
+drone:
+  profile: mavic3e   # DJI Mavic 3 Enterprise class, 77 Wh, gimbal -90..+35 deg
+
 datasets:
   - name: demo
     mesh: datasets/demo/demo_scene.obj

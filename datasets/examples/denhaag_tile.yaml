@@ -13,6 +13,12 @@ camera:            # 1-inch 20 MP survey camera (SPEC 2.2 default)
   image_width: 5472
   image_height: 3648
 
+# Shared drone (SPEC 2.7): passed to every stage that declares the key (viewpoints takes the
+# gimbal range; optimize and export the battery, hover and mission figures). Profiles and their
+# published figures: docs/sorties.md.
+drone:
+  profile: mavic3e   # DJI Mavic 3 Enterprise class, 77 Wh, gimbal -90..+35 deg
+
 datasets:
   - name: denhaag_tile01
     # CityJSON keeps the CRS (EPSG:7415), so exports are geo-referenced without geo_origin.

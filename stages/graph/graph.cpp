@@ -432,13 +432,27 @@ GraphData RunGraph(const GraphOptions& options, const SurfaceData& surface,
   }
   double adjacency_seconds = Seconds(t_adj);
 
-  // 2. The start's links: its nearest collision-free viewpoints at any distance.
-  uint64_t start_links = 0, start_links_new = 0;
-  if (n > 1 && options.start_links > 0) {
-    std::vector<uint32_t> order(n - 1);
-    for (size_t k = 0; k + 1 < n; ++k) order[k] = uint32_t(k + 1);
+  // 2. The homes' links (SPEC 2.4, 2.7): the start and every extra home of /viewpoints/homes is
+  // linked to its `start_links` nearest collision-free viewpoints at any distance (not to other
+  // homes: they take no photos), both directions.
+  std::vector<uint8_t> is_home(n, 0);
+  for (uint32_t h : viewpoints.homes) {
+    if (h >= n) throw InputError("viewpoints: home index " + std::to_string(h) + " is out of range");
+    is_home[h] = 1;
+  }
+  std::vector<uint32_t> homes;  // distinct, in the file's order (0 first)
+  for (uint32_t h : viewpoints.homes)
+    if (std::find(homes.begin(), homes.end(), h) == homes.end()) homes.push_back(h);
+  if (homes.empty() || homes[0] != 0) homes.insert(homes.begin(), 0), is_home[0] = 1;
+  uint64_t start_links = 0, start_links_new = 0, home_links = 0, home_links_new = 0;
+  for (uint32_t h : homes) {
+    if (n <= 1 || options.start_links <= 0) break;
+    std::vector<uint32_t> order;
+    order.reserve(n - 1);
+    for (size_t k = 0; k < n; ++k)
+      if (k != h && !is_home[k]) order.push_back(uint32_t(k));
     std::vector<double> d2(n);
-    for (size_t j = 0; j < n; ++j) d2[j] = (P(j) - P(0)).squaredNorm();
+    for (size_t j = 0; j < n; ++j) d2[j] = (P(j) - P(h)).squaredNorm();
     std::sort(order.begin(), order.end(),
               [&](uint32_t a, uint32_t b) { return d2[a] != d2[b] ? d2[a] < d2[b] : a < b; });
     const size_t batch = 64;
@@ -449,23 +463,30 @@ GraphData RunGraph(const GraphOptions& options, const SurfaceData& surface,
       size_t b1 = std::min(order.size(), b0 + batch);
       tbb::parallel_for(size_t(b0), b1, [&](size_t k) {
         uint32_t j = order[k];
-        bool known = std::binary_search(adj[0].begin(), adj[0].end(), j);
-        clear[k - b0] = known || clear_pair(0, j);
+        bool known = std::binary_search(adj[h].begin(), adj[h].end(), j);
+        clear[k - b0] = known || clear_pair(h, j);
       });
       for (size_t k = b0; k < b1 && linked.size() < size_t(options.start_links); ++k) {
         if (clear[k - b0]) linked.push_back(order[k]);
       }
     }
-    start_links = linked.size();
+    uint64_t added = 0;
     for (uint32_t j : linked) {
-      if (std::binary_search(adj[0].begin(), adj[0].end(), j)) continue;
-      ++start_links_new;
-      adj[0].insert(std::lower_bound(adj[0].begin(), adj[0].end(), j), j);
-      adj[j].insert(std::lower_bound(adj[j].begin(), adj[j].end(), 0u), 0u);
+      if (std::binary_search(adj[h].begin(), adj[h].end(), j)) continue;
+      ++added;
+      adj[h].insert(std::lower_bound(adj[h].begin(), adj[h].end(), j), j);
+      adj[j].insert(std::lower_bound(adj[j].begin(), adj[j].end(), h), h);
     }
-    if (start_links < size_t(options.start_links)) {
-      spdlog::warn("the start has only {} collision-free link(s) of the {} asked for", start_links,
-                   options.start_links);
+    (h == 0 ? start_links : home_links) += linked.size();
+    (h == 0 ? start_links_new : home_links_new) += added;
+    if (linked.size() < size_t(options.start_links)) {
+      if (h == 0) {
+        spdlog::warn("the start has only {} collision-free link(s) of the {} asked for",
+                     linked.size(), options.start_links);
+      } else {
+        spdlog::warn("home {} has only {} collision-free link(s) of the {} asked for", h,
+                     linked.size(), options.start_links);
+      }
     }
   }
 
@@ -597,15 +618,17 @@ GraphData RunGraph(const GraphOptions& options, const SurfaceData& surface,
     }
   }
 
-  // 3. Keep what the start can reach and return from (directed, forward and backward search).
+  // 3. Keep what some home can reach and return to (SPEC 2.4, 2.7): the strongly connected
+  // components of the homes, by a forward and a backward search from each home not already kept
+  // by an earlier one (a kept home lies in that home's component).
   std::vector<std::vector<uint32_t>> radj(n);
   for (size_t i = 0; i < n; ++i) {
     for (uint32_t j : adj[i]) radj[j].push_back(uint32_t(i));
   }
-  auto reach = [&](const std::vector<std::vector<uint32_t>>& graph) {
+  auto reach = [&](const std::vector<std::vector<uint32_t>>& graph, uint32_t from) {
     std::vector<uint8_t> seen(n, 0);
-    std::vector<uint32_t> stack{0};
-    seen[0] = 1;
+    std::vector<uint32_t> stack{from};
+    seen[from] = 1;
     while (!stack.empty()) {
       uint32_t u = stack.back();
       stack.pop_back();
@@ -615,13 +638,22 @@ GraphData RunGraph(const GraphOptions& options, const SurfaceData& surface,
     }
     return seen;
   };
-  std::vector<uint8_t> forward = reach(adj), backward = reach(radj);
-  std::vector<std::vector<uint32_t>>().swap(radj);
   g.kept.assign(n, 0);
-  size_t dropped = 0;
+  std::vector<uint8_t> kept_by_start;
+  for (uint32_t h : homes) {
+    if (g.kept[h]) continue;
+    std::vector<uint8_t> forward = reach(adj, h), backward = reach(radj, h);
+    for (size_t i = 0; i < n; ++i) {
+      if (forward[i] && backward[i]) g.kept[i] = 1;
+    }
+    if (h == 0) kept_by_start = g.kept;
+  }
+  std::vector<std::vector<uint32_t>>().swap(radj);
+  size_t dropped = 0, kept_from_start = 0, kept_only_by_homes = 0;  // the last: homes not counted
   for (size_t i = 0; i < n; ++i) {
-    g.kept[i] = forward[i] && backward[i];
     dropped += !g.kept[i];
+    kept_from_start += kept_by_start[i];
+    kept_only_by_homes += g.kept[i] && !kept_by_start[i] && !is_home[i];
   }
   size_t dropped_mandatory = 0;
   for (uint32_t t : viewpoints.mandatory) dropped_mandatory += !g.kept[t];
@@ -634,13 +666,18 @@ GraphData RunGraph(const GraphOptions& options, const SurfaceData& surface,
         std::remove_if(adj[i].begin(), adj[i].end(), [&](uint32_t j) { return !g.kept[j]; }),
         adj[i].end());
   }
-  spdlog::info("dropped {} of {} viewpoints not reachable from the start (or unable to return)",
-               dropped, n);
+  if (homes.size() > 1) {
+    spdlog::info("homes: {} extra home(s) with {} link(s); {} viewpoint(s) kept only thanks to "
+                 "them (not joined to the start both ways); still dropped: {} of {}",
+                 homes.size() - 1, home_links, kept_only_by_homes, dropped, n);
+  } else {
+    spdlog::info("dropped {} of {} viewpoints not reachable from the start (or unable to return)",
+                 dropped, n);
+  }
   if (dropped_mandatory > 0) {
     spdlog::warn(
-        "{} mandatory viewpoint(s) dropped: no collision-free path joins them to the "
-        "start",
-        dropped_mandatory);
+        "{} mandatory viewpoint(s) dropped: no collision-free path joins them to {}",
+        dropped_mandatory, homes.size() > 1 ? "a home" : "the start");
   }
 
   // The adjacency as flat CSR with its energies: the direct edges of the output, and what the
@@ -795,9 +832,9 @@ GraphData RunGraph(const GraphOptions& options, const SurfaceData& surface,
         closure_edges > 0 ? double(via_total) / double(closure_edges) : 0.0);
   }
   spdlog::info(
-      "{} edges ({} direct, {} closure, {} start links), {} pairs tested, {:.1f} s "
-      "({:.0f} edges/s)",
-      edges, edges - closure_edges, closure_edges, start_links, pairs_tested, seconds,
+      "{} edges ({} direct, {} closure, {} start links, {} home links), {} pairs tested, "
+      "{:.1f} s ({:.0f} edges/s)",
+      edges, edges - closure_edges, closure_edges, start_links, home_links, pairs_tested, seconds,
       seconds > 0 ? edges / seconds : 0.0);
   g.stats = {
       {"viewpoints", double(n)},
@@ -813,6 +850,11 @@ GraphData RunGraph(const GraphOptions& options, const SurfaceData& surface,
       {"closure_pairs_over_detour", double(closure_pairs - closure_edges)},
       {"start_links", double(start_links)},
       {"start_links_beyond_radius", double(start_links_new)},
+      {"homes", double(homes.size())},
+      {"home_links", double(home_links)},
+      {"home_links_beyond_radius", double(home_links_new)},
+      {"kept_by_start", double(kept_from_start)},
+      {"kept_only_by_extra_homes", double(kept_only_by_homes)},
       {"components", double(components_before)},
       {"component_links", double(component_links_added)},
       {"pairs_tested", double(pairs_tested)},

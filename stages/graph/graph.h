@@ -2,7 +2,8 @@
 // viewpoints within `adjacency_radius` whose straight segment keeps `clearance` from the mesh;
 // the start is linked to its `start_links` nearest collision-free viewpoints; closure edges
 // (cheapest paths, with their intermediate viewpoints) join pairs within `path_closure_radius`
-// that are not adjacent; viewpoints the start cannot reach and return from are dropped.
+// that are not adjacent; viewpoints that no home (the start or /viewpoints/homes) can reach and
+// return to are dropped; every home is linked like the start.
 // Positions in surface.h5's local frame: metres, Z up. Energies in joules. See docs/graph.md.
 #pragma once
 

@@ -382,6 +382,61 @@ TEST(RunGraph, ViewpointWalledOffFromTheStartIsDropped) {
   for (uint32_t d : g.via) EXPECT_NE(d, 3u);
 }
 
+TEST(RunGraph, HomesAreLinkedLikeTheStartAndKeepWhatTheyReach) {
+  // A wall 1 km long and high at x = 0: nothing crosses it. The start is west of it; the
+  // viewpoints east of it are kept only when a home east of it is given (SPEC 2.7).
+  Mesh m;
+  m.AddQuad(Vec3(0, -1000, 0), Vec3(0, 1000, 0), Vec3(0, 1000, 1000), Vec3(0, -1000, 1000));
+  ViewpointsData v = MakeViewpoints({{-30, 0, 10},                             // 0 start
+                                     {-20, 0, 10}, {-20, 10, 10}, {-10, 5, 10},  // 1-3 west
+                                     {20, 0, 10}, {20, 10, 10}, {10, 5, 10},     // 4-6 east
+                                     {60, 0, 10},                                // 7 home, east
+                                     {-70, 0, 10}});                             // 8 home, west
+  GraphOptions o = StrictOptions(25, 2.0);
+  o.start_links = 2;
+  GraphData before = RunGraph(o, m.surface, v);
+  EXPECT_EQ(before.kept, (std::vector<uint8_t>{1, 1, 1, 1, 0, 0, 0, 0, 0}));
+  EXPECT_EQ(before.stats.at("homes"), 1);
+  EXPECT_EQ(before.stats.at("kept_only_by_extra_homes"), 0);
+  v.homes = {0, 7, 8};
+  GraphData g = RunGraph(o, m.surface, v);
+  EXPECT_EQ(g.kept, std::vector<uint8_t>(9, 1));
+  EXPECT_EQ(g.stats.at("dropped"), 0);
+  EXPECT_EQ(g.stats.at("kept_by_start"), 5);             // 0-3, and home 8 through its links
+  EXPECT_EQ(g.stats.at("kept_only_by_extra_homes"), 3);  // 4, 5, 6 (homes not counted)
+  EXPECT_EQ(g.stats.at("homes"), 3);
+  EXPECT_EQ(g.stats.at("home_links"), 4);
+  // Home 7 (40 m from the nearest viewpoint, beyond the radius): linked both ways to its two
+  // nearest viewpoints, 4 and 5.
+  EXPECT_EQ(g.src_ptr[8] - g.src_ptr[7], 2u);
+  EXPECT_GE(FindEdge(g, 7, 4), 0);
+  EXPECT_GE(FindEdge(g, 7, 5), 0);
+  EXPECT_GE(FindEdge(g, 4, 7), 0);
+  EXPECT_GE(FindEdge(g, 5, 7), 0);
+  // Home 8: its nearest is the start, another home, which its links skip: 1 and 2 instead.
+  EXPECT_EQ(FindEdge(g, 8, 0), -1);
+  EXPECT_GE(FindEdge(g, 8, 1), 0);
+  EXPECT_GE(FindEdge(g, 8, 2), 0);
+  // The start's links are what they were.
+  for (uint32_t j : {1u, 2u}) EXPECT_GE(FindEdge(g, 0, j), 0);
+  EXPECT_EQ(g.src_ptr[1] - g.src_ptr[0], before.src_ptr[1] - before.src_ptr[0]);
+  // A second home west of the wall keeps nothing east of it: 4-6 stay dropped.
+  v.positions[3 * 7] = -60;
+  v.homes = {0, 7};
+  g = RunGraph(o, m.surface, v);
+  EXPECT_EQ(g.kept, (std::vector<uint8_t>{1, 1, 1, 1, 0, 0, 0, 1, 1}));
+  EXPECT_EQ(g.stats.at("kept_only_by_extra_homes"), 0);
+  EXPECT_EQ(g.stats.at("dropped"), 3);
+}
+
+TEST(RunGraph, HomesIndexOutOfRangeIsRefused) {
+  Mesh m;
+  m.AddWall();
+  ViewpointsData v = MakeViewpoints({{-5, 0, 10}, {-15, 0, 10}});
+  v.homes = {0, 2};
+  EXPECT_THROW(RunGraph(GraphOptions(), m.surface, v), InputError);
+}
+
 TEST(RunGraph, OnlyTheStartGivesAnEmptyGraphThatRoundTrips) {
   Mesh m;
   m.AddWall();
@@ -431,6 +486,18 @@ GraphData RunWithThreads(const RandomScene& s, int threads) {
   tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
   GraphOptions o;  // defaults: auto radius, closure 2 x radius
   return RunGraph(o, s.mesh.surface, s.viewpoints);
+}
+
+TEST(RunGraph, OneAndTwoThreadsGiveTheSameGraphWithHomes) {
+  RandomScene s = MakeRandomScene();
+  s.viewpoints.homes = {0, 17, 230, 399};
+  GraphData a = RunWithThreads(s, 1), b = RunWithThreads(s, 2);
+  EXPECT_EQ(a.dst, b.dst);
+  EXPECT_EQ(a.energy, b.energy);
+  EXPECT_EQ(a.via, b.via);
+  EXPECT_EQ(a.kept, b.kept);
+  EXPECT_EQ(a.stats.at("homes"), 4);
+  for (uint32_t h : {17u, 230u, 399u}) EXPECT_GE(a.src_ptr[h + 1] - a.src_ptr[h], 4u);
 }
 
 TEST(RunGraph, OneAndTwoThreadsGiveTheSameGraph) {

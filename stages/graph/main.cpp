@@ -3,7 +3,7 @@
 #include "stages/graph/graph.h"
 
 int main(int argc, char** argv) {
-  viewtour::StageInfo info{"viewtour-graph", "0.1.0",
+  viewtour::StageInfo info{"viewtour-graph", "0.2.0",
                            "collision-free directed flight graph with energies and closure paths"};
   viewtour::Options options("graph");
   viewtour::DeclareGraphOptions(options);

@@ -14,8 +14,10 @@
 #include <tbb/parallel_for.h>
 
 #include "common/artifact.h"
+#include "common/drone.h"
 #include "common/error.h"
 #include "common/ray_scene.h"
+#include "stages/viewpoints/home_geo.h"
 
 namespace viewtour {
 namespace {
@@ -38,6 +40,47 @@ std::array<double, 3> ParsePoint(const nlohmann::json& j, const std::string& wha
     throw UsageError(what + ": expected [x, y, z] (three numbers), got " + j.dump());
   }
   return {j[0].get<double>(), j[1].get<double>(), j[2].get<double>()};
+}
+
+// A number as a user writes it: -10, 35, 12.5.
+std::string Num(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%g", v);
+  return buf;
+}
+
+// One entry of --homes: a local point or a WGS84 latitude/longitude.
+struct HomeSpec {
+  bool geographic = false;
+  double x = 0, y = 0, z = 0;  // local; z only with has_z
+  bool has_z = false;
+  double lat_deg = 0, lon_deg = 0;
+};
+
+HomeSpec ParseHome(const nlohmann::json& j) {
+  HomeSpec h;
+  auto fail = [&](const std::string& why) {
+    return UsageError("--homes: " + j.dump() + " " + why +
+                      ", expected [x, y, z] (local metres) or {lat: .., lon: ..} (WGS84 degrees)");
+  };
+  if (j.is_array()) {
+    if (j.size() != 2 && j.size() != 3) throw fail("does not have 2 or 3 numbers");
+    for (const auto& e : j)
+      if (!e.is_number() || !std::isfinite(e.get<double>())) throw fail("has a non-numeric value");
+    h.x = j[0].get<double>(), h.y = j[1].get<double>();
+    if (j.size() == 3) h.z = j[2].get<double>(), h.has_z = true;
+    return h;
+  }
+  if (!j.is_object()) throw fail("is neither a list nor a mapping");
+  for (const auto& [k, v] : j.items())
+    if (k != "lat" && k != "lon") throw fail("has the key '" + k + "'");
+  if (!j.contains("lat") || !j.contains("lon")) throw fail("lacks lat or lon");
+  if (!j["lat"].is_number() || !j["lon"].is_number()) throw fail("has a non-numeric value");
+  h.geographic = true;
+  h.lat_deg = j["lat"].get<double>(), h.lon_deg = j["lon"].get<double>();
+  if (!(h.lat_deg >= -90 && h.lat_deg <= 90) || !(h.lon_deg >= -180 && h.lon_deg <= 180))
+    throw fail("is out of range (latitude -90..90, longitude -180..180)");
+  return h;
 }
 
 // Spatial hash of accepted points for the spacing test.
@@ -195,6 +238,13 @@ double ViewpointsOptions::StandoffM() const {
          camera.sensor_width_mm;
 }
 
+std::vector<double> ViewpointsOptions::UsablePitches() const {
+  std::vector<double> usable;
+  for (double p : pitch_deg)
+    if (p >= gimbal_min_deg && p <= gimbal_max_deg) usable.push_back(p);
+  return usable;
+}
+
 void ViewpointsOptions::Check() const {
   if (!(camera.sensor_width_mm > 0) || !(camera.sensor_height_mm > 0) || !(camera.focal_mm > 0))
     throw UsageError("camera: sensor_width_mm, sensor_height_mm and focal_mm must be > 0");
@@ -209,17 +259,32 @@ void ViewpointsOptions::Check() const {
   for (double p : pitch_deg)
     if (p < -90 || p > 90) throw UsageError("--pitch_deg: " + std::to_string(p) + " is outside [-90, 90]");
   if (yaw_count < 1) throw UsageError("--yaw_count: expected >= 1");
-  long long a = (long long)pitch_deg.size() * yaw_count;
+  if (!(gimbal_min_deg <= gimbal_max_deg)) {
+    throw UsageError("--gimbal_pitch_deg: min " + std::to_string(gimbal_min_deg) + " is above max " +
+                     std::to_string(gimbal_max_deg));
+  }
+  if (UsablePitches().empty()) {
+    std::string list;
+    for (double p : pitch_deg) list += (list.empty() ? "" : ", ") + Num(p);
+    throw UsageError("--gimbal_pitch_deg: the gimbal range [" + Num(gimbal_min_deg) + ", " +
+                     Num(gimbal_max_deg) + "] (drone profile " + drone_profile +
+                     ") leaves no direction of --pitch_deg [" + list +
+                     "], expected at least one pitch inside it");
+  }
+  long long a = (long long)UsablePitches().size() * yaw_count;
   if (a > 64) {
-    throw UsageError("--pitch_deg/--yaw_count: " + std::to_string(pitch_deg.size()) +
+    throw UsageError("--pitch_deg/--yaw_count: " + std::to_string(UsablePitches().size()) +
                      " pitches x " + std::to_string(yaw_count) + " yaws = " + std::to_string(a) +
                      " directions, expected at most 64");
   }
   if (!(start.is_string() && start.get<std::string>() == "auto")) ParsePoint(start, "--start");
   if (!mandatory.is_array()) throw UsageError("--mandatory: expected [[x, y, z], ...]");
   for (const auto& p : mandatory) ParsePoint(p, "--mandatory");
-  if (max_viewpoints < 1 + (long long)mandatory.size())
-    throw UsageError("--max_viewpoints: must leave room for the start and the mandatory points");
+  if (!homes.is_array()) throw UsageError("--homes: expected a list of [x, y, z] or {lat: .., lon: ..}");
+  for (const auto& h : homes) ParseHome(h);
+  ParseHomeGeoOrigin(geo_origin);
+  if (max_viewpoints < 1 + (long long)mandatory.size() + (long long)homes.size())
+    throw UsageError("--max_viewpoints: must leave room for the start, the mandatory points and the homes");
   double d = StandoffM();
   if (!(d > 0) || !std::isfinite(d)) throw UsageError("camera: the standoff distance is not positive");
 }
@@ -248,10 +313,17 @@ void DeclareViewpointsOptions(Options& o) {
   o.AddJson("start", "auto", "start/home: auto (ground-level corner at takeoff_height) or [x,y,z]");
   o.AddDouble("takeoff_height", 10.0, 0, 10000, "height of start: auto above the ground, m");
   o.AddJson("mandatory", nlohmann::json::array(), "user viewpoints [[x,y,z],...] in the local frame");
+  o.AddJson("homes", nlohmann::json::array(),
+            "extra takeoff/landing points besides the start: [[x,y,z] or {lat: .., lon: ..}, ...], "
+            "each takeoff_height above the ground there");
+  o.AddJson("geo_origin", nullptr,
+            "WGS84 position of the mesh file's (0,0,0) for lat/lon homes on a mesh without crs "
+            "(as export's: LAT,LON,ALT or {lat, lon, alt})");
   o.AddDoubleList("pitch_deg", {-10, -45, -80}, -90, 90, "camera pitches, degrees (negative is down)");
   o.AddInt("yaw_count", 8, 1, 64, "evenly spaced yaws per pitch (yaw 0 = +X, counter-clockwise)");
   o.AddInt("coverage_repair", 2, 0, 4,
            "rounds adding viewpoints for samples seen by fewer than 3 poses (0 = off)");
+  AddDroneOptions(o, DroneUse::kViewpoints);  // profile, gimbal_pitch_deg
 }
 
 ViewpointsOptions ViewpointsOptionsFrom(const Options& o) {
@@ -272,9 +344,15 @@ ViewpointsOptions ViewpointsOptionsFrom(const Options& o) {
   v.start = o.Get("start");
   v.takeoff_height = o.GetDouble("takeoff_height");
   v.mandatory = o.Get("mandatory");
+  v.homes = o.Get("homes");
+  v.geo_origin = o.Get("geo_origin");
   v.pitch_deg = o.GetDoubleList("pitch_deg");
   v.yaw_count = o.GetInt("yaw_count");
   v.coverage_repair = int(o.GetInt("coverage_repair"));
+  DroneParams drone = ResolveDrone(o);
+  v.drone_profile = drone.profile;
+  v.gimbal_min_deg = drone.gimbal_min_deg;
+  v.gimbal_max_deg = drone.gimbal_max_deg;
   v.Check();
   return v;
 }
@@ -352,6 +430,93 @@ double GroundModel::At(double x, double y) const {
   return std::isfinite(best) ? best : global_min_z_;
 }
 
+namespace {
+
+constexpr double kHomeMaxDistanceM = 10000;  // a home farther from the scene is a mistake
+constexpr double kHomePickAboveM = 0.5;      // [x, y, z]: surfaces up to this above z count
+
+std::vector<HomePlacement> PlaceHomesIn(const ViewpointsOptions& opt, const SurfaceData& surface,
+                                        const RayScene& scene, const GroundModel& ground) {
+  std::vector<HomePlacement> out;
+  if (opt.homes.empty()) return out;
+  const double safety = opt.safety_distance;
+  const auto geo = ParseHomeGeoOrigin(opt.geo_origin);
+  if (geo && !surface.crs.empty())
+    spdlog::warn("surface.h5 has crs {}: --geo_origin ignored for the homes", surface.crs);
+  double xmin = 0, ymin = 0, xmax = 0, ymax = 0, ztop = 0;
+  if (surface.num_vertices() > 0) {
+    xmin = ymin = 1e300, xmax = ymax = ztop = -1e300;
+    for (size_t i = 0; i < surface.num_vertices(); ++i) {
+      xmin = std::min(xmin, surface.vertices[3 * i]), xmax = std::max(xmax, surface.vertices[3 * i]);
+      ymin = std::min(ymin, surface.vertices[3 * i + 1]), ymax = std::max(ymax, surface.vertices[3 * i + 1]);
+      ztop = std::max(ztop, surface.vertices[3 * i + 2]);
+    }
+  }
+  const bool tagged = surface.face_ground.size() == surface.num_faces() &&
+                      std::any_of(surface.face_ground.begin(), surface.face_ground.end(),
+                                  [](uint8_t g) { return g != 0; });
+  for (size_t i = 0; i < opt.homes.size(); ++i) {
+    const nlohmann::json& entry = opt.homes[i];
+    const std::string what = "--homes[" + std::to_string(i) + "] " + entry.dump();
+    HomeSpec h = ParseHome(entry);
+    if (h.geographic) {
+      auto xy = LocalFromLatLon(h.lat_deg, h.lon_deg, surface.crs, surface.origin, geo, what);
+      h.x = xy[0], h.y = xy[1];
+    }
+    double dx = std::max({xmin - h.x, h.x - xmax, 0.0}), dy = std::max({ymin - h.y, h.y - ymax, 0.0});
+    double off = std::hypot(dx, dy);
+    if (off > kHomeMaxDistanceM) {
+      char buf[160];
+      std::snprintf(buf, sizeof buf, ": at local (%.1f, %.1f), %.1f km from the scene, expected a home "
+                    "within %.0f km of it%s", h.x, h.y, off / 1000, kHomeMaxDistanceM / 1000,
+                    h.geographic ? " (lat and lon swapped?)" : "");
+      throw InputError(what + buf);
+    }
+    // The ground below: the first surface under the point ([x, y, z]: from just above z; lat/lon
+    // and [x, y]: from above the scene, through non-ground faces when the mesh tags its ground);
+    // nothing below: the ground model, as for start: auto.
+    HomePlacement place;
+    const bool pick_z = h.has_z && !h.geographic;
+    Eigen::Vector3d o(h.x, h.y, pick_z ? h.z + kHomePickAboveM : ztop + 1.0);
+    const Eigen::Vector3d down(0, 0, -1);
+    RayScene::Hit hit;
+    double t0 = 0;
+    for (int step = 0; step < 10000 && scene.Intersect(o, down, t0, 1e7, &hit); ++step) {
+      if (pick_z || !tagged || surface.face_ground[hit.face]) {
+        place.ground_z = o.z() - hit.t, place.ground_from_ray = true;
+        break;
+      }
+      t0 = hit.t + 1e-3;  // a roof over the lat/lon: look for the terrain below it
+    }
+    if (!place.ground_from_ray) place.ground_z = ground.At(h.x, h.y);
+    place.position = Eigen::Vector3d(h.x, h.y, place.ground_z + opt.takeoff_height);
+    char at[120];
+    std::snprintf(at, sizeof at, ": placed at local (%.2f, %.2f, %.2f), %.1f m above the ground",
+                  place.position.x(), place.position.y(), place.position.z(), opt.takeoff_height);
+    if (scene.Inside(place.position)) {
+      throw InputError(what + at + ", is inside the mesh, expected a takeoff point outside the buildings");
+    }
+    double d = safety > 0 ? scene.Distance(place.position, safety) : safety;
+    if (d < safety) {
+      char buf[120];
+      std::snprintf(buf, sizeof buf, ", is %.2f m from the mesh, expected at least safety_distance %.2f m",
+                    d, safety);
+      throw InputError(what + at + buf);
+    }
+    out.push_back(place);
+  }
+  return out;
+}
+
+}  // namespace
+
+std::vector<HomePlacement> PlaceHomes(const ViewpointsOptions& opt, const SurfaceData& surface) {
+  opt.Check();
+  RayScene scene(surface.vertices, surface.faces);
+  GroundModel ground(surface);
+  return PlaceHomesIn(opt, surface, scene, ground);
+}
+
 ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& surface) {
   opt.Check();
   const double d_view = opt.StandoffM();
@@ -365,6 +530,9 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
   auto clearance_ok = [&](const Eigen::Vector3d& p) {
     return safety <= 0 || scene.Distance(p, safety) >= safety;
   };
+  // Homes first: a bad one fails before the expensive part.
+  const std::vector<HomePlacement> homes = PlaceHomesIn(opt, surface, scene, ground);
+  const size_t cap = size_t(opt.max_viewpoints) - homes.size();  // room left by the homes
 
   // A candidate along `dir` from sample (w, n): at d_view, pulled in when something (the other
   // side of a street) is in the way, clamped into the altitude band, lifted a little when not
@@ -437,7 +605,16 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
   // 2. Start and mandatory points.
   ViewpointsData out;
   out.camera = opt.camera;
-  MakeDirections(opt.pitch_deg, opt.yaw_count, &out);
+  const std::vector<double> pitches = opt.UsablePitches();
+  if (pitches.size() < opt.pitch_deg.size()) {
+    std::string dropped;
+    for (double p : opt.pitch_deg)
+      if (std::find(pitches.begin(), pitches.end(), p) == pitches.end())
+        dropped += (dropped.empty() ? "" : ", ") + Num(p);
+    spdlog::warn("pitch_deg: {} outside the gimbal range [{}, {}] of drone {}: no direction made there",
+                 dropped, opt.gimbal_min_deg, opt.gimbal_max_deg, opt.drone_profile);
+  }
+  MakeDirections(pitches, opt.yaw_count, &out);
   auto push = [&](const Eigen::Vector3d& p) {
     out.positions.insert(out.positions.end(), {p.x(), p.y(), p.z()});
   };
@@ -487,7 +664,7 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
 
   // 3. Thin to the spacing; widen it until the cap holds (even thinning, no truncation).
   std::vector<int8_t> inside_cache(cands.size(), -1);
-  size_t room = size_t(opt.max_viewpoints) - out.num_viewpoints();
+  size_t room = cap - out.num_viewpoints();
   double spacing = opt.viewpoint_spacing;
   std::vector<size_t> kept = Thin(cands, order, spacing, &inside_cache, scene);
   int widenings = 0;
@@ -596,7 +773,7 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
       PoseCounter added(out, scene, safety, 2 * d_view, 70.0, 0.05);
       added.Reset(none);
       for (size_t i : sorder) {
-        if (out.num_viewpoints() >= size_t(opt.max_viewpoints)) break;
+        if (out.num_viewpoints() >= cap) break;
         const uint32_t l = targets[i];
         int count = have[i] + added.Count(surface, l, kMinViews);
         if (count >= kMinViews) continue;
@@ -640,7 +817,20 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
     }
   }
 
+  // 5. Homes (SPEC 2.7): appended last, after the repair (they take no photos, so they must not
+  //    count as seeing samples); not mandatory.
+  out.homes.assign(1, 0);
+  for (size_t i = 0; i < homes.size(); ++i) {
+    out.homes.push_back(uint32_t(out.num_viewpoints()));
+    const Eigen::Vector3d& p = homes[i].position;
+    spdlog::info("home {} (viewpoint {}): local ({:.2f}, {:.2f}, {:.2f}), ground {:.2f} m ({})", i + 1,
+                 out.homes.back(), p.x(), p.y(), p.z(), homes[i].ground_z,
+                 homes[i].ground_from_ray ? "surface below" : "ground model");
+    push(p);
+  }
+
   out.stats["d_view_m"] = d_view;
+  out.stats["homes"] = double(out.homes.size());
   out.stats["safety_distance"] = safety;
   out.stats["min_altitude"] = opt.min_altitude;
   out.stats["max_altitude"] = opt.max_altitude;
@@ -656,6 +846,9 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
   out.stats["repair_left_spacing_blocked"] = double(diag_spacing_blocked);
   out.stats["repair_left_other"] = double(diag_other);
   out.stats["ground_from_faces"] = ground.from_ground_faces() ? 1 : 0;
+  out.stats["gimbal_min_deg"] = opt.gimbal_min_deg;
+  out.stats["gimbal_max_deg"] = opt.gimbal_max_deg;
+  out.stats["pitches_outside_gimbal"] = double(opt.pitch_deg.size() - pitches.size());
   out.stats["start_x"] = start.x(), out.stats["start_y"] = start.y(), out.stats["start_z"] = start.z();
   return out;
 }

@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include <Eigen/Core>
 #include <nlohmann/json.hpp>
 
 #include "common/artifacts.h"
@@ -27,10 +28,19 @@ struct ViewpointsOptions {
   nlohmann::json start = "auto";     // "auto" or [x, y, z]
   double takeoff_height = 10.0;      // m above ground, for start: auto
   nlohmann::json mandatory = nlohmann::json::array();  // [[x, y, z], ...]
+  // Extra takeoff/landing points (SPEC 2.7): [x, y, z] (z picks the surface below) or
+  // {lat: .., lon: ..}; each placed takeoff_height above the ground there, appended to V.
+  nlohmann::json homes = nlohmann::json::array();
+  nlohmann::json geo_origin;         // null, or export's --geo_origin (lat/lon homes, local mesh)
   std::vector<double> pitch_deg{-10, -45, -80};
   long long yaw_count = 8;
+  // Drone gimbal pitch range (SPEC 2.7, `drone:`), degrees: pitches outside it make no direction.
+  std::string drone_profile = "mavic3e";
+  double gimbal_min_deg = -90, gimbal_max_deg = 35;
   int coverage_repair = 2;           // rounds of adding viewpoints for under-observed samples
 
+  // The pitches of pitch_deg inside [gimbal_min_deg, gimbal_max_deg], in the given order.
+  std::vector<double> UsablePitches() const;
   // Standoff distance from the GSD target: GSD = d · sw / (f · N_w).
   double StandoffM() const;
   // Throws UsageError naming the bad option.
@@ -64,7 +74,19 @@ class GroundModel {
   bool from_ground_faces_ = false;
 };
 
-// The whole stage without file I/O. Throws UsageError for bad options or user points.
+// Where the homes of `opt.homes` go (SPEC 2.7), in the given order: takeoff_height above the
+// ground below each, `ground_z` that ground. Throws InputError (one line naming the home) for a
+// home inside the mesh, closer to it than safety_distance, far from the scene (> 10 km), or a
+// lat/lon that cannot be converted.
+struct HomePlacement {
+  Eigen::Vector3d position;
+  double ground_z = 0;
+  bool ground_from_ray = false;  // false: the ground model (nothing below)
+};
+std::vector<HomePlacement> PlaceHomes(const ViewpointsOptions& opt, const SurfaceData& surface);
+
+// The whole stage without file I/O. Throws UsageError for bad options or user points,
+// InputError for bad homes (PlaceHomes).
 ViewpointsData RunViewpoints(const ViewpointsOptions& options, const SurfaceData& surface);
 
 // File to file: reads surface.h5, writes viewpoints.h5 with params/inputs.

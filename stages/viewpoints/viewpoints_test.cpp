@@ -3,6 +3,8 @@
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
+#include <sstream>
 
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
@@ -10,6 +12,11 @@
 
 #include "common/error.h"
 #include "common/ray_scene.h"
+#include "stages/viewpoints/home_geo.h"
+
+#ifdef VIEWTOUR_HAVE_PROJ
+#include <proj.h>
+#endif
 
 namespace fs = std::filesystem;
 using namespace viewtour;
@@ -230,6 +237,256 @@ TEST(Viewpoints, BadOptionsAreUsageErrors) {
   EXPECT_THROW(ViewpointsOptionsFrom(reg), UsageError);  // 3 x 64 > 64
 }
 
+TEST(Viewpoints, GimbalRangeLimitsTheDirections) {
+  // SPEC 2.7: no direction outside the drone's gimbal pitch range.
+  Options reg("viewpoints");
+  DeclareViewpointsOptions(reg);
+  reg.Set("pitch_deg", nlohmann::json::array({-10, 20, 40, -80, -90}));
+  ViewpointsOptions o = ViewpointsOptionsFrom(reg);  // mavic3e: -90 .. +35
+  EXPECT_EQ(o.drone_profile, "mavic3e");
+  EXPECT_EQ(o.UsablePitches(), (std::vector<double>{-10, 20, -80, -90}));
+  SurfaceData s = BoxScene();
+  o.coverage_repair = 0;
+  ViewpointsData v = RunViewpoints(o, s);
+  ASSERT_EQ(v.num_directions(), 4u * 8u);
+  for (float p : v.pitch_deg) {
+    EXPECT_GE(p, -90);
+    EXPECT_LE(p, 35);
+  }
+  EXPECT_EQ(v.stats.at("pitches_outside_gimbal"), 1);
+  // The generic PX4 profile's gimbal does not look up: pitches above 0 are dropped too.
+  reg.Set("profile", "px4_x500");
+  EXPECT_EQ(ViewpointsOptionsFrom(reg).UsablePitches(), (std::vector<double>{-10, -80, -90}));
+  // An explicit range wins over the profile's.
+  reg.Set("gimbal_pitch_deg", nlohmann::json::array({-60, 30}));
+  o = ViewpointsOptionsFrom(reg);
+  EXPECT_EQ(o.UsablePitches(), (std::vector<double>{-10, 20}));
+  // Nothing left: a usage error naming the range and the pitches.
+  reg.Set("gimbal_pitch_deg", nlohmann::json::array({0, 30}));
+  reg.Set("pitch_deg", nlohmann::json::array({-10, -45}));
+  try {
+    ViewpointsOptionsFrom(reg);
+    ADD_FAILURE() << "expected a UsageError";
+  } catch (const UsageError& e) {
+    std::string m = e.what();
+    EXPECT_NE(m.find("[0, 30]"), std::string::npos) << m;
+    EXPECT_NE(m.find("-10, -45"), std::string::npos) << m;
+  }
+  reg.Set("gimbal_pitch_deg", nlohmann::json::array({10, -10}));
+  EXPECT_THROW(ViewpointsOptionsFrom(reg), UsageError);  // inverted
+  EXPECT_THROW(reg.Set("profile", "phantom"), UsageError);
+  // The options are part of params_json (and so of the runner's cache key).
+  EXPECT_TRUE(reg.OutputParams().contains("gimbal_pitch_deg"));
+  EXPECT_TRUE(reg.OutputParams().contains("profile"));
+  EXPECT_TRUE(reg.OutputParams().contains("homes"));
+}
+
+namespace {
+
+// The InputError message of f(), or "" when it throws none.
+template <class F>
+std::string InputErrorOf(F f) {
+  try {
+    f();
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+}  // namespace
+
+TEST(Viewpoints, HomesArePlacedAboveTheGroundAndAppended) {
+  SurfaceData s = BoxScene();
+  ViewpointsOptions o;
+  o.mandatory = {{0, -40, 10}};
+  ViewpointsData plain = RunViewpoints(o, s);
+  // z picks the surface: 3 above the plate (ground 0), one above the first box's roof (z 20).
+  o.homes = {{-50, 60, 3}, {80, 60, 0}, {0, 0, 25}, {-60, -70}};
+  ViewpointsData v = RunViewpoints(o, s);
+  const size_t n = plain.num_viewpoints();
+  ASSERT_EQ(v.num_viewpoints(), n + 4);
+  EXPECT_EQ(v.homes, (std::vector<uint32_t>{0, uint32_t(n), uint32_t(n + 1), uint32_t(n + 2), uint32_t(n + 3)}));
+  // Not mandatory, and nothing else changes: the candidates are the same, the homes come last.
+  EXPECT_EQ(v.mandatory, plain.mandatory);
+  EXPECT_TRUE(std::equal(plain.positions.begin(), plain.positions.end(), v.positions.begin()));
+  auto at = [&](size_t k) { return Eigen::Vector3d(v.positions[3 * k], v.positions[3 * k + 1], v.positions[3 * k + 2]); };
+  // Embree's hit distances are single precision: 0.1 mm.
+  EXPECT_LT((at(n) - Eigen::Vector3d(-50, 60, 10)).norm(), 1e-4);  // takeoff_height above the plate
+  EXPECT_LT((at(n + 1) - Eigen::Vector3d(80, 60, 10)).norm(), 1e-4);
+  EXPECT_LT((at(n + 2) - Eigen::Vector3d(0, 0, 30)).norm(), 1e-4);  // a rooftop home
+  EXPECT_LT((at(n + 3) - Eigen::Vector3d(-60, -70, 10)).norm(), 1e-4);
+  EXPECT_EQ(v.stats.at("homes"), 5);
+  o.takeoff_height = 25;
+  std::vector<HomePlacement> placed = PlaceHomes(o, s);
+  ASSERT_EQ(placed.size(), 4u);
+  EXPECT_NEAR(placed[0].position.z(), 25, 1e-4);
+  EXPECT_TRUE(placed[0].ground_from_ray);
+  EXPECT_NEAR(placed[2].ground_z, 20, 1e-4);
+}
+
+TEST(Viewpoints, BadHomesAreInputErrorsNamingTheHome) {
+  SurfaceData s = BoxScene();
+  ViewpointsOptions o;
+  // [37, 0]: the ground under the second (35 m) box: 10 m above it is inside the box.
+  o.homes = {{-50, 60, 0}, {37, 0}};
+  std::string m = InputErrorOf([&] { PlaceHomes(o, s); });
+  EXPECT_NE(m.find("--homes[1] [37,0]"), std::string::npos) << m;
+  EXPECT_NE(m.find("inside the mesh"), std::string::npos) << m;
+  EXPECT_NE(InputErrorOf([&] { RunViewpoints(o, s); }), "");
+  // 2 m from the first box's wall: no clearance.
+  o.homes = {{12, 0, 0}};
+  m = InputErrorOf([&] { PlaceHomes(o, s); });
+  EXPECT_NE(m.find("--homes[0] [12,0,0]"), std::string::npos) << m;
+  EXPECT_NE(m.find("from the mesh, expected at least safety_distance 5.00 m"), std::string::npos) << m;
+  o.safety_distance = 1.5;
+  EXPECT_NO_THROW(PlaceHomes(o, s));
+  o = ViewpointsOptions();
+  o.homes = {{20000, 0, 0}};
+  m = InputErrorOf([&] { PlaceHomes(o, s); });
+  EXPECT_NE(m.find("km from the scene"), std::string::npos) << m;
+  // A lat/lon needs the mesh's crs or a geo_origin.
+  o.homes = {{{"lat", 52.0}, {"lon", 4.3}}};
+  m = InputErrorOf([&] { PlaceHomes(o, s); });
+  EXPECT_NE(m.find("--homes[0]"), std::string::npos) << m;
+  EXPECT_NE(m.find("geo_origin"), std::string::npos) << m;
+  s.crs = "EPSG:4326";  // geographic: not a frame in metres
+  m = InputErrorOf([&] { PlaceHomes(o, s); });
+  EXPECT_NE(m.find("not a projected CRS"), std::string::npos) << m;
+  s.crs = "EPSG:999999";
+  EXPECT_NE(InputErrorOf([&] { PlaceHomes(o, s); }), "");
+  // Malformed entries are usage errors (exit 2).
+  for (const char* bad : {R"([[1, 2, 3, 4]])", R"([{"lat": 52}])", R"([{"lat": 95, "lon": 4}])",
+                          R"([{"lat": 52, "lon": 4, "alt": 3}])", R"([[1, "2"]])", R"(["home"])",
+                          R"({"lat": 52, "lon": 4})"}) {
+    o.homes = nlohmann::json::parse(bad);
+    EXPECT_THROW(o.Check(), UsageError) << bad;
+  }
+  o.homes = nlohmann::json::array();
+  o.geo_origin = "52,x,0";
+  EXPECT_THROW(o.Check(), UsageError);
+}
+
+#ifdef VIEWTOUR_HAVE_PROJ
+TEST(Viewpoints, LatLonHomesThroughTheGeoOrigin) {
+  // A local mesh: the file's (0,0,0) at geo_origin; surface.h5's origin (100, 200, 0) re-centred.
+  SurfaceData s = BoxScene();
+  s.origin = {100, 200, 0};
+  ViewpointsOptions o;
+  o.geo_origin = {{"lat", 52.0}, {"lon", 4.35}, {"alt", 0}};
+  // 0.0005 deg north of the origin: about 55.7 m along the WGS84 meridian at 52 deg.
+  o.homes = {{{"lat", 52.0}, {"lon", 4.35}}, {{"lat", 52.0005}, {"lon", 4.35}}};
+  std::vector<HomePlacement> placed = PlaceHomes(o, s);
+  ASSERT_EQ(placed.size(), 2u);
+  EXPECT_NEAR(placed[0].position.x(), -100, 1e-6);
+  EXPECT_NEAR(placed[0].position.y(), -200, 1e-6);
+  // Meridian radius of curvature at 52 deg: M = a(1-e2)/(1-e2 sin^2)^1.5.
+  const double a = 6378137.0, f = 1 / 298.257223563, e2 = f * (2 - f), sp = std::sin(52 * M_PI / 180);
+  const double m_radius = a * (1 - e2) / std::pow(1 - e2 * sp * sp, 1.5);
+  EXPECT_NEAR(placed[1].position.y() + 200, m_radius * 0.0005 * M_PI / 180, 0.05);
+  EXPECT_NEAR(placed[1].position.x(), -100, 0.01);
+  EXPECT_NEAR(placed[1].position.z(), 10, 1e-4);
+}
+
+namespace {
+
+// A triangulated OBJ of tests' shared datasets (cityjson2obj.py): vertices, faces, the local
+// origin offset and object names per face.
+SurfaceData LoadCityObj(const std::string& path, std::vector<std::string>* face_object) {
+  SurfaceData s;
+  std::ifstream in(path);
+  std::string line, object;
+  while (std::getline(in, line)) {
+    std::istringstream ls(line);
+    std::string tag;
+    ls >> tag;
+    if (tag == "v") {
+      double x, y, z;
+      ls >> x >> y >> z;
+      s.vertices.insert(s.vertices.end(), {x, y, z});
+    } else if (tag == "f") {
+      std::vector<uint32_t> idx;
+      std::string tok;
+      while (ls >> tok) idx.push_back(uint32_t(std::stoul(tok.substr(0, tok.find('/'))) - 1));
+      for (size_t i = 1; i + 1 < idx.size(); ++i) {
+        s.faces.insert(s.faces.end(), {idx[0], idx[i], idx[i + 1]});
+        face_object->push_back(object);
+      }
+    } else if (tag == "o") {
+      ls >> object;
+    } else if (line.rfind("# Local origin offset", 0) == 0) {
+      std::istringstream os(line.substr(line.find(':') + 1));
+      os >> s.origin[0] >> s.origin[1] >> s.origin[2];
+    } else if (line.rfind("# CRS: ", 0) == 0) {
+      s.crs = line.substr(7);
+    }
+  }
+  return s;
+}
+
+}  // namespace
+
+TEST(Viewpoints, LatLonHomesOnTheDenHaagTile) {
+  // The real Den Haag tile (EPSG:7415, 844 buildings on a TIN terrain): a home given in WGS84 in
+  // a street lands there, 10 m above the terrain; one on a building is refused.
+  std::string path = std::string(VIEWTOUR_SHARED_DATASETS) + "/denhaag_tile01_lod2_terrain/DenHaag_01.obj";
+  if (!fs::exists(path)) GTEST_SKIP() << "no dataset " << path;
+  std::vector<std::string> object;
+  SurfaceData s = LoadCityObj(path, &object);
+  ASSERT_EQ(s.num_faces(), 41187u);
+  ASSERT_EQ(s.crs, "https://www.opengis.net/def/crs/EPSG/0/7415");
+  s.face_ground.resize(s.num_faces());
+  for (size_t f = 0; f < s.num_faces(); ++f) s.face_ground[f] = object[f].rfind("TINRelief", 0) == 0;
+  // Buildings only, for choosing the test points.
+  std::vector<uint32_t> bfaces;
+  for (size_t f = 0; f < s.num_faces(); ++f)
+    if (!s.face_ground[f]) bfaces.insert(bfaces.end(), {s.faces[3 * f], s.faces[3 * f + 1], s.faces[3 * f + 2]});
+  RayScene buildings(s.vertices, bfaces), all(s.vertices, s.faces);
+  // A street point: the first terrain vertex (in file order) 25 m clear of every building.
+  Eigen::Vector3d street(0, 0, 0), roof(0, 0, 0);
+  bool found_street = false, found_roof = false;
+  for (size_t f = 0; f < s.num_faces() && !(found_street && found_roof); ++f) {
+    const uint32_t* t = &s.faces[3 * f];
+    Eigen::Vector3d c(0, 0, 0);
+    for (int k = 0; k < 3; ++k) c += Eigen::Vector3d(s.vertices[3 * t[k]], s.vertices[3 * t[k] + 1], s.vertices[3 * t[k] + 2]) / 3;
+    if (s.face_ground[f] && !found_street && buildings.Distance(c, 25) >= 25) street = c, found_street = true;
+    if (!s.face_ground[f] && !found_roof && c.z() > 15) roof = c, found_roof = true;  // on a tall building
+  }
+  ASSERT_TRUE(found_street && found_roof);
+  // Their WGS84 positions, through PROJ forward (RD New to WGS84): the stage does the inverse.
+  PJ_CONTEXT* ctx = proj_context_create();
+  PJ* op = proj_create_crs_to_crs(ctx, "EPSG:28992", "EPSG:4326", nullptr);
+  ASSERT_NE(op, nullptr);
+  PJ* norm = proj_normalize_for_visualization(ctx, op);
+  auto wgs84 = [&](const Eigen::Vector3d& p) {
+    PJ_COORD r = proj_trans(norm, PJ_FWD, proj_coord(p.x() + s.origin[0], p.y() + s.origin[1], 0, 0));
+    return nlohmann::json{{"lat", r.xyz.y}, {"lon", r.xyz.x}};
+  };
+  nlohmann::json street_ll = wgs84(street), roof_ll = wgs84(roof);
+  proj_destroy(norm);
+  proj_destroy(op);
+  proj_context_destroy(ctx);
+  EXPECT_NEAR(street_ll["lat"].get<double>(), 52.07, 0.05);  // Den Haag
+  EXPECT_NEAR(street_ll["lon"].get<double>(), 4.30, 0.08);
+  ViewpointsOptions o;
+  o.homes = nlohmann::json::array({street_ll});
+  std::vector<HomePlacement> placed = PlaceHomes(o, s);
+  ASSERT_EQ(placed.size(), 1u);
+  EXPECT_NEAR(placed[0].position.x(), street.x(), 0.01);
+  EXPECT_NEAR(placed[0].position.y(), street.y(), 0.01);
+  EXPECT_TRUE(placed[0].ground_from_ray);
+  RayScene::Hit hit;
+  ASSERT_TRUE(all.Intersect(Eigen::Vector3d(street.x(), street.y(), 500), Eigen::Vector3d(0, 0, -1), 0, 1e4, &hit));
+  EXPECT_NEAR(placed[0].position.z(), 500 - hit.t + 10, 0.01);
+  EXPECT_NEAR(placed[0].ground_z, street.z(), 0.05);  // on the terrain triangle it came from
+  // On the building: the terrain under its roof, 10 m up, is inside it or too close to it.
+  o.homes = nlohmann::json::array({street_ll, roof_ll});
+  std::string m = InputErrorOf([&] { PlaceHomes(o, s); });
+  EXPECT_NE(m.find("--homes[1]"), std::string::npos) << m;
+  EXPECT_TRUE(m.find("inside the mesh") != std::string::npos || m.find("from the mesh") != std::string::npos) << m;
+}
+#endif
+
 TEST(ViewpointsExe, WritesArtifactAndRefusesBadInput) {
   fs::path dir = TempDir();
   std::string surface = (dir / "surface.h5").string();
@@ -252,6 +509,32 @@ TEST(ViewpointsExe, WritesArtifactAndRefusesBadInput) {
   int rc = std::system(cmd.c_str());
   EXPECT_EQ(WEXITSTATUS(rc), 3);
   EXPECT_FALSE(fs::exists(out2));
+  // A home inside the mesh: exit 3, one line naming it, no output.
+  cmd = std::string(VIEWPOINTS_EXE) + " --surface " + surface + " --output " + out2 +
+        " --homes '[[0, 0, 0]]' 2>" + (dir / "err.txt").string();
+  rc = std::system(cmd.c_str());
+  EXPECT_EQ(WEXITSTATUS(rc), 3);
+  EXPECT_FALSE(fs::exists(out2));
+  {
+    std::ifstream err(dir / "err.txt");
+    std::string all((std::istreambuf_iterator<char>(err)), std::istreambuf_iterator<char>());
+    EXPECT_NE(all.find("--homes[0] [0,0,0]"), std::string::npos) << all;
+  }
+  // A gimbal range that leaves no direction: exit 2.
+  cmd = std::string(VIEWPOINTS_EXE) + " --surface " + surface + " --output " + out2 +
+        " --gimbal_pitch_deg 0,30 2>/dev/null";
+  rc = std::system(cmd.c_str());
+  EXPECT_EQ(WEXITSTATUS(rc), 2);
+  EXPECT_FALSE(fs::exists(out2));
+  // Homes reach the artifact.
+  cmd = std::string(VIEWPOINTS_EXE) + " --surface " + surface + " --output " + out2 +
+        " --homes '[[-50, 60, 0]]' --log_level warn";
+  ASSERT_EQ(std::system(cmd.c_str()), 0);
+  ViewpointsData vh = ReadViewpoints(out2);
+  ASSERT_EQ(vh.homes.size(), 2u);
+  EXPECT_EQ(vh.homes[1], vh.num_viewpoints() - 1);
+  EXPECT_NEAR(vh.positions[3 * vh.homes[1] + 2], 10, 1e-4);
+  fs::remove(out2);
   // Impossible camera: exit 2, no output.
   cmd = std::string(VIEWPOINTS_EXE) + " --surface " + surface + " --output " + out2 +
         " --focal_mm 0 2>/dev/null";

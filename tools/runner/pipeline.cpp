@@ -232,21 +232,22 @@ void ApplySet(Pipeline& p, const std::string& set) {
     }
     return;
   }
-  if (parts.size() == 2 && (parts[0] == "camera" || IsStage(parts[0]))) {
-    (parts[0] == "camera" ? p.camera : p.stage[parts[0]])[parts[1]] = sv;
+  if (parts.size() == 2 && (parts[0] == "camera" || parts[0] == "drone" || IsStage(parts[0]))) {
+    (parts[0] == "camera" ? p.camera : parts[0] == "drone" ? p.drone : p.stage[parts[0]])[parts[1]] = sv;
     return;
   }
   if (parts.size() == 3) {
     for (auto& d : p.datasets) {
       if (d.name != parts[0]) continue;
       if (parts[1] == "camera") d.camera[parts[2]] = sv;
+      else if (parts[1] == "drone") d.drone[parts[2]] = sv;
       else if (IsStage(parts[1])) d.stage[parts[1]][parts[2]] = sv;
-      else bad("'" + parts[1] + "' is not camera or a stage");
+      else bad("'" + parts[1] + "' is not camera, drone or a stage");
       return;
     }
     bad("no dataset named '" + parts[0] + "'");
   }
-  bad("expected stage.option=value, camera.key=value or dataset.stage.option=value");
+  bad("expected stage.option=value, camera.key=value, drone.key=value or dataset.stage.option=value");
 }
 
 }  // namespace
@@ -280,6 +281,8 @@ Pipeline LoadPipeline(const std::string& path, const std::vector<std::string>& s
       p.stages_dir = Absolute(p.base_dir, parser.String(v, k));
     } else if (k == "camera") {
       p.camera = parser.Block(v, k);
+    } else if (k == "drone") {
+      p.drone = parser.Block(v, k);
     } else if (IsStage(k)) {
       p.stage[k] = parser.Block(v, k);
     } else if (k == "executor") {
@@ -320,10 +323,11 @@ Pipeline LoadPipeline(const std::string& path, const std::vector<std::string>& s
           if (ek == "name") d.name = parser.String(e.second, ep);
           else if (ek == "mesh") d.mesh = Absolute(p.base_dir, parser.String(e.second, ep));
           else if (ek == "camera") d.camera = parser.Block(e.second, ep);
+          else if (ek == "drone") d.drone = parser.Block(e.second, ep);
           else if (IsStage(ek)) d.stage[ek] = parser.Block(e.second, ep);
           else {
             parser.Fail(e.first, ep,
-                        "unknown key, expected name, mesh, camera or a stage name (surface, "
+                        "unknown key, expected name, mesh, camera, drone or a stage name (surface, "
                         "viewpoints, visibility, graph, optimize, export)");
           }
         }
@@ -341,7 +345,7 @@ Pipeline LoadPipeline(const std::string& path, const std::vector<std::string>& s
       }
     } else {
       parser.Fail(kv.first, k,
-                  "unknown key, expected workdir, stages_dir, datasets, camera, executor or a "
+                  "unknown key, expected workdir, stages_dir, datasets, camera, drone, executor or a "
                   "stage name (surface, viewpoints, visibility, graph, optimize, export)");
     }
   }

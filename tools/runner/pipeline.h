@@ -1,4 +1,5 @@
-// pipeline.yaml: datasets, per-stage options, the shared camera block and the executor settings
+// pipeline.yaml: datasets, per-stage options, the shared camera and drone blocks and the executor
+// settings
 // (docs/runner.md is the reference). Parsing checks every key: unknown keys fail with the key's
 // path and line ("pipeline.yaml:12: optimize.tim_limit: unknown option ...").
 #pragma once
@@ -35,6 +36,7 @@ struct Dataset {
   std::string mesh;  // absolute path
   std::string where;
   OptionBlock camera;                       // per-dataset camera overrides
+  OptionBlock drone;                        // per-dataset drone overrides
   std::map<std::string, OptionBlock> stage; // per-dataset stage overrides
 };
 
@@ -59,6 +61,7 @@ struct Pipeline {
   std::string stages_dir;  // where viewtour-<stage> live (empty: next to viewtour)
   std::vector<Dataset> datasets;
   OptionBlock camera;
+  OptionBlock drone;                         // SPEC 2.7: shared like camera
   std::map<std::string, OptionBlock> stage;  // stage name -> options
   std::string executor = "local";            // local | slurm
   int jobs = 1;                              // datasets in parallel (local)
@@ -66,7 +69,7 @@ struct Pipeline {
   std::vector<std::string> set_overrides;    // the --set arguments, kept to forward to jobs
 };
 
-// Parses `path` and applies `sets` ("stage.option=value", "camera.key=value",
+// Parses `path` and applies `sets` ("stage.option=value", "camera.key=value", "drone.key=value",
 // "dataset.stage.option=value", "executor.jobs=2"). Throws InputError with file:line on any
 // problem in the file, UsageError on a bad --set. Option names are checked later, against the
 // stages' --describe registries (Validate in plan.h).

@@ -224,11 +224,11 @@ Invocation Resolve(const Pipeline& p, const Dataset& d, const StageDescription& 
   nlohmann::json values = nlohmann::json::object();
   for (const auto& [name, spec] : desc.options) values[name] = spec.value("default", nlohmann::json());
   std::map<std::string, nlohmann::json> explicit_values;
-  auto apply = [&](const OptionBlock& block, bool camera) {
+  auto apply = [&](const OptionBlock& block, bool shared) {
     for (const auto& [name, sv] : block) {
       auto it = desc.options.find(name);
       if (it == desc.options.end()) {
-        if (camera) continue;  // camera keys go only to the stages declaring them
+        if (shared) continue;  // camera and drone keys go only to the stages declaring them
         bool is_path = std::any_of(desc.inputs.begin(), desc.inputs.end(),
                                    [&](const InputRole& r) { return r.role == name; }) ||
                        name == "output";
@@ -255,8 +255,10 @@ Invocation Resolve(const Pipeline& p, const Dataset& d, const StageDescription& 
     if (it != m.end()) apply(it->second, false);
   };
   apply(p.camera, true);
+  apply(p.drone, true);
   stage_block(p.stage);
   apply(d.camera, true);
+  apply(d.drone, true);
   stage_block(d.stage);
   for (const auto& [name, spec] : desc.options) {
     if (spec.value("affects_output", true)) inv.key_options[name] = values[name];
@@ -299,21 +301,23 @@ std::vector<std::string> Validate(const Pipeline& p, Catalog& catalog,
     } catch (const Error&) {
     }
   }
-  // Camera keys must be known to at least one stage of the whole pipeline.
-  auto check_camera = [&](const OptionBlock& block) {
+  // Camera and drone keys must be known to at least one stage of the whole pipeline.
+  auto check_shared = [&](const OptionBlock& block, const std::string& what) {
     for (const auto& [name, sv] : block) {
       bool known = false;
       for (const auto* d : all_descs) known = known || d->options.count(name);
       if (!known) {
-        errors.push_back(sv.where + ": " + sv.key_path +
-                         ": no stage declares this camera option");
+        errors.push_back(sv.where + ": " + sv.key_path + ": no stage declares this " + what +
+                         " option");
       }
     }
   };
-  check_camera(p.camera);
+  check_shared(p.camera, "camera");
+  check_shared(p.drone, "drone");
   // Stage blocks for stages outside the plan are still checked when the stage exists.
   for (const auto& d : p.datasets) {
-    check_camera(d.camera);
+    check_shared(d.camera, "camera");
+    check_shared(d.drone, "drone");
     std::error_code ec;
     if (check_meshes && !fs::is_regular_file(d.mesh, ec)) {
       errors.push_back(d.where + ": datasets: " + d.name + ": mesh " + d.mesh +

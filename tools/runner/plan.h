@@ -63,9 +63,9 @@ struct Invocation {
   std::vector<InputRole> inputs;                          // roles the runner will pass
 };
 
-// Resolves the options of `stage` for dataset `d`: --describe defaults, then the camera block
-// (names the stage declares), the stage block, the dataset's camera block and stage block, then
-// --set. Problems (unknown option, wrong type, out of bounds) are appended to `errors` as
+// Resolves the options of `stage` for dataset `d`: --describe defaults, then the camera and
+// drone blocks (names the stage declares), the stage block, the dataset's camera, drone and stage
+// blocks, then --set. Problems (unknown option, wrong type, out of bounds) are appended to `errors` as
 // "pipeline.yaml:12: optimize.time_limit: ..." lines.
 Invocation Resolve(const Pipeline& p, const Dataset& d, const StageDescription& desc,
                    const std::vector<std::string>& stages_in_plan,
@@ -76,7 +76,7 @@ Invocation Resolve(const Pipeline& p, const Dataset& d, const StageDescription& 
 std::vector<std::string> PlanStages(Catalog& catalog, const std::string& until);
 
 // Checks the pipeline against the stages' registries; returns the error lines (empty = valid).
-// Also checks that camera keys are declared by some stage and, with check_meshes, that the
+// Also checks that camera and drone keys are declared by some stage and, with check_meshes, that the
 // meshes exist (a run leaves that to each dataset, so one missing mesh fails only its dataset).
 std::vector<std::string> Validate(const Pipeline& p, Catalog& catalog,
                                   const std::vector<std::string>& stages, bool check_meshes = true);

@@ -205,6 +205,74 @@ TEST_F(RunnerTest, CameraBlockReachesEveryStageDeclaringTheOption) {
   ExpectWords(r, "a", {"skipped", "ran", "ran", "ran", "ran", "ran"});
 }
 
+TEST_F(RunnerTest, DroneBlockReachesOnlyTheStagesDeclaringEachKey) {
+  // SPEC 2.7: drone: works like camera: each key goes to the stages that declare it.
+  WritePipeline("  - {name: a, mesh: meshes/a.obj}\n",
+                "drone:\n  profile: m350\n  battery_wh: 100\n");
+  ASSERT_EQ(Viewtour("run").rc, 0);
+  fs::path runs = dir_ / "work" / "runs" / "a";
+  std::string vp = Read(runs / "viewpoints" / "viewpoints.h5");
+  std::string opt = Read(runs / "optimize" / "solution.h5");
+  std::string ex = Read(runs / "export" / "export" / "plan.csv");
+  EXPECT_NE(vp.find("option profile m350"), std::string::npos) << vp;
+  EXPECT_EQ(vp.find("battery_wh"), std::string::npos) << vp;  // viewpoints does not declare it
+  EXPECT_NE(opt.find("option profile m350"), std::string::npos) << opt;
+  EXPECT_NE(opt.find("option battery_wh 100.0"), std::string::npos) << opt;
+  EXPECT_NE(ex.find("option battery_wh 100.0"), std::string::npos) << ex;
+  EXPECT_EQ(Read(runs / "graph" / "graph.h5").find("profile"), std::string::npos);
+  // A battery change reruns only the stages that take the battery; the cache key follows it.
+  Result r = Viewtour("run --set drone.battery_wh=50");
+  ASSERT_EQ(r.rc, 0) << r.out;
+  ExpectWords(r, "a", {"skipped", "skipped", "skipped", "skipped", "ran", "ran"});
+  EXPECT_NE(r.out.find("option battery_wh changed (100.0 -> 50.0)"), std::string::npos) << r.out;
+  // The dataset's drone block wins over the shared one, and DATASET.drone.key=value over both.
+  WritePipeline("  - name: a\n    mesh: meshes/a.obj\n    drone: {gimbal_pitch_deg: [-90, 0]}\n",
+                "drone:\n  profile: m350\n  battery_wh: 100\n");
+  r = Viewtour("run");
+  ASSERT_EQ(r.rc, 0) << r.out;
+  ExpectWords(r, "a", {"skipped", "ran", "ran", "ran", "ran", "ran"});
+  EXPECT_NE(Read(runs / "viewpoints" / "viewpoints.h5").find("option gimbal_pitch_deg -90.0,0.0"),
+            std::string::npos);
+  r = Viewtour("run --set a.drone.profile=px4_x500");
+  ASSERT_EQ(r.rc, 0) << r.out;
+  EXPECT_NE(Read(runs / "viewpoints" / "viewpoints.h5").find("option profile px4_x500"),
+            std::string::npos);
+  EXPECT_NE(Read(runs / "optimize" / "solution.h5").find("option profile px4_x500"),
+            std::string::npos);
+  // A stage block still wins over the shared drone block for its own stage.
+  WritePipeline("  - {name: a, mesh: meshes/a.obj}\n",
+                "drone:\n  battery_wh: 100\nexport:\n  battery_wh: 200\n");
+  ASSERT_EQ(Viewtour("run").rc, 0);
+  EXPECT_NE(Read(runs / "optimize" / "solution.h5").find("option battery_wh 100.0"), std::string::npos);
+  EXPECT_NE(Read(runs / "export" / "export" / "plan.csv").find("option battery_wh 200.0"),
+            std::string::npos);
+}
+
+TEST_F(RunnerTest, DroneKeysNoStageDeclaresAndBadValuesAreValidationErrors) {
+  WritePipeline("  - {name: a, mesh: meshes/a.obj}\n", "drone:\n  batery_wh: 3\n");
+  Result r = Viewtour("validate");
+  EXPECT_EQ(r.rc, 3) << r.out;
+  EXPECT_NE(r.out.find("drone.batery_wh: no stage declares this drone option"), std::string::npos)
+      << r.out;
+  WritePipeline("  - name: a\n    mesh: meshes/a.obj\n    drone: {profile: phantom}\n");
+  r = Viewtour("validate");
+  EXPECT_EQ(r.rc, 3) << r.out;
+  EXPECT_NE(r.out.find("datasets[0].drone.profile: 'phantom' is not one of mavic3e, m350, px4_x500"),
+            std::string::npos)
+      << r.out;
+  WritePipeline("  - {name: a, mesh: meshes/a.obj}\n", "drone: [1, 2]\n");
+  r = Viewtour("validate");
+  EXPECT_EQ(r.rc, 3) << r.out;
+  EXPECT_NE(r.out.find("drone: expected a mapping of key: value"), std::string::npos) << r.out;
+  WritePipeline("  - {name: a, mesh: meshes/a.obj}\n");
+  r = Viewtour("validate --set drone.battery_wh=-1");
+  EXPECT_NE(r.out.find("--set drone.battery_wh=-1: drone.battery_wh: -1.0 is below the minimum 0"),
+            std::string::npos)
+      << r.out;
+  r = Viewtour("validate --set nosuch.drone.profile=m350");
+  EXPECT_NE(r.out.find("no dataset named 'nosuch'"), std::string::npos) << r.out;
+}
+
 TEST_F(RunnerTest, KilledStageLeavesNoPromotedOutputAndTheNextRunRedoesIt) {
   fs::path pidfile = dir_ / "stage.pid";
   pid_t runner = fork();

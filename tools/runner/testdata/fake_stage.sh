@@ -9,6 +9,8 @@ stage=$(basename "$0"); stage=${stage#viewtour-}
 common='{"name":"threads","type":"int","default":0,"min":0,"max":4096,"affects_output":false,"required":false},
  {"name":"log_level","type":"string","default":"info","choices":["trace","debug","info","warn","error","off"],"affects_output":false,"required":false},
  {"name":"output","type":"output","default":null,"affects_output":false,"required":true}'
+profile='{"name":"profile","type":"string","default":"mavic3e","choices":["mavic3e","m350","px4_x500"],"affects_output":true}'
+battery='{"name":"battery_wh","type":"double","default":77,"min":0,"max":1000000,"affects_output":true}'
 input() { echo "{\"name\":\"$1\",\"type\":\"input\",\"default\":null,\"affects_output\":false,\"required\":${2:-true}}"; }
 case $stage in
   surface) opts="$(input mesh),
@@ -20,7 +22,8 @@ case $stage in
  {\"name\":\"focal_mm\",\"type\":\"double\",\"default\":8.8,\"min\":0.1,\"affects_output\":true},
  {\"name\":\"image_width\",\"type\":\"int\",\"default\":5472,\"min\":1,\"affects_output\":true},
  {\"name\":\"pitch_deg\",\"type\":\"double_list\",\"default\":[-10,-45,-80],\"min\":-90,\"max\":90,\"affects_output\":true},
- {\"name\":\"start\",\"type\":\"json\",\"default\":\"auto\",\"affects_output\":true}" ;;
+ {\"name\":\"start\",\"type\":\"json\",\"default\":\"auto\",\"affects_output\":true}, $profile,
+ {\"name\":\"gimbal_pitch_deg\",\"type\":\"double_list\",\"default\":[-90,35],\"min\":-180,\"max\":90,\"affects_output\":true}" ;;
   visibility) opts="$(input surface), $(input viewpoints),
  {\"name\":\"min_views\",\"type\":\"int\",\"default\":3,\"min\":1,\"affects_output\":true}" ;;
   graph) opts="$(input surface), $(input viewpoints),
@@ -28,9 +31,9 @@ case $stage in
   optimize) opts="$(input viewpoints), $(input visibility), $(input graph),
  {\"name\":\"time_limit\",\"type\":\"double\",\"default\":10,\"min\":0,\"affects_output\":true},
  {\"name\":\"seed\",\"type\":\"int\",\"default\":1,\"min\":0,\"affects_output\":true},
- {\"name\":\"solver\",\"type\":\"string\",\"default\":\"ga\",\"choices\":[\"ga\",\"greedy\",\"mip\"],\"affects_output\":true}" ;;
+ {\"name\":\"solver\",\"type\":\"string\",\"default\":\"ga\",\"choices\":[\"ga\",\"greedy\",\"mip\"],\"affects_output\":true}, $profile, $battery" ;;
   export) opts="$(input surface), $(input viewpoints), $(input graph), $(input solution), $(input visibility false),
- {\"name\":\"focal_mm\",\"type\":\"double\",\"default\":8.8,\"min\":0.1,\"affects_output\":true}" ;;
+ {\"name\":\"focal_mm\",\"type\":\"double\",\"default\":8.8,\"min\":0.1,\"affects_output\":true}, $profile, $battery" ;;
   *) echo "fake_stage: unknown stage $stage" >&2; exit 1 ;;
 esac
 if [[ " $* " == *" --describe "* ]]; then

@@ -20,6 +20,5 @@ if(PROJ_FOUND)
   target_compile_definitions(viewpoints_test PRIVATE VIEWTOUR_HAVE_PROJ)
 endif()
 target_compile_definitions(viewpoints_test PRIVATE
-  VIEWTOUR_SHARED_DATASETS="${VIEWTOUR_SHARED_DATASETS}"
   VIEWPOINTS_EXE="$<TARGET_FILE:viewtour-viewpoints>")
 gtest_discover_tests(viewpoints_test DISCOVERY_TIMEOUT 60)

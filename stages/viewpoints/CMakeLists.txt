@@ -20,5 +20,6 @@ if(PROJ_FOUND)
   target_compile_definitions(viewpoints_test PRIVATE VIEWTOUR_HAVE_PROJ)
 endif()
 target_compile_definitions(viewpoints_test PRIVATE
+  VIEWTOUR_DATASETS_DIR="${VIEWTOUR_DATASETS_DIR}"
   VIEWPOINTS_EXE="$<TARGET_FILE:viewtour-viewpoints>")
 gtest_discover_tests(viewpoints_test DISCOVERY_TIMEOUT 60)

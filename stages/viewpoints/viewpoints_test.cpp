@@ -429,8 +429,8 @@ SurfaceData LoadCityObj(const std::string& path, std::vector<std::string>* face_
 TEST(Viewpoints, LatLonHomesOnTheDenHaagTile) {
   // The real Den Haag tile (EPSG:7415, 844 buildings on a TIN terrain): a home given in WGS84 in
   // a street lands there, 10 m above the terrain; one on a building is refused.
-  std::string path = std::string(VIEWTOUR_SHARED_DATASETS) + "/denhaag_tile01_lod2_terrain/DenHaag_01.obj";
-  if (!fs::exists(path)) GTEST_SKIP() << "no dataset " << path;
+  std::string path = std::string(VIEWTOUR_DATASETS_DIR) + "/denhaag_tile01_lod2_terrain/DenHaag_01.obj";
+  ASSERT_TRUE(fs::exists(path)) << "missing dataset " << path << " (datasets/ is part of the repository)";
   std::vector<std::string> object;
   SurfaceData s = LoadCityObj(path, &object);
   ASSERT_EQ(s.num_faces(), 41187u);

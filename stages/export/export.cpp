@@ -249,6 +249,7 @@ ExportResult RunExport(const ExportOptions& opt, const ExportInputs& in,
   // 3. The flight, the takeoff point of each sortie (the ground under its home) and headings.
   ExportContext ctx;
   ctx.options = &opt;
+  ctx.inputs = &in;
   ctx.surface = &surface;
   ctx.viewpoints = &viewpoints;
   ctx.graph = &graph;

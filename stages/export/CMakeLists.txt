@@ -14,6 +14,7 @@ list(FILTER lib_sources EXCLUDE REGEX "(_test|main)\\.cpp$")
 add_library(viewtour_export_lib STATIC ${lib_sources})
 target_include_directories(viewtour_export_lib PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(viewtour_export_lib PUBLIC viewtour_common PRIVATE PROJ::proj PkgConfig::LIBZIP)
+include(${CMAKE_CURRENT_SOURCE_DIR}/report/report.cmake)  # report.html's assets and browser tests
 
 add_executable(viewtour-export main.cpp)
 target_link_libraries(viewtour-export PRIVATE viewtour_export_lib)
@@ -23,7 +24,7 @@ if(tinyxml2_FOUND AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/export_test.cpp)
   target_link_libraries(export_test PRIVATE viewtour_export_lib GTest::gtest_main PROJ::proj
                         PkgConfig::LIBZIP tinyxml2::tinyxml2)
   target_compile_definitions(export_test PRIVATE
-    VIEWTOUR_SHARED_DATASETS="${VIEWTOUR_SHARED_DATASETS}"
+    VIEWTOUR_DATASETS_DIR="${VIEWTOUR_DATASETS_DIR}"
     VIEWTOUR_EXPORT_EXE="$<TARGET_FILE:viewtour-export>"
     VIEWTOUR_EXPORT_TESTDATA="${CMAKE_CURRENT_SOURCE_DIR}/testdata"
     VIEWTOUR_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")

@@ -792,11 +792,10 @@ TEST(ExportRealTile, DenHaagPlanLandsInDenHaag) {
   // The surface stage built beside this test, or the one named by VIEWTOUR_SURFACE_EXE.
   fs::path surface_exe = fs::path(VIEWTOUR_BIN_DIR) / "viewtour-surface";
   if (const char* env = std::getenv("VIEWTOUR_SURFACE_EXE")) surface_exe = env;
-  const fs::path tile = fs::path(VIEWTOUR_SHARED_DATASETS) / "denhaag_tile01_lod2_terrain" /
+  const fs::path tile = fs::path(VIEWTOUR_DATASETS_DIR) / "denhaag_tile01_lod2_terrain" /
                         "DenHaag_01.city.json";
-  if (!fs::exists(surface_exe) || !fs::exists(tile)) {
-    GTEST_SKIP() << "viewtour-surface or the Den Haag tile is not available";
-  }
+  ASSERT_TRUE(fs::exists(tile)) << "missing dataset " << tile << " (datasets/ is part of the repository)";
+  if (!fs::exists(surface_exe)) GTEST_SKIP() << "viewtour-surface is not built in " << surface_exe.parent_path();
   fs::path root = fs::temp_directory_path() / ("viewtour_export_real_" + std::to_string(getpid()));
   fs::remove_all(root);
   fs::create_directories(root);
@@ -1045,6 +1044,22 @@ TEST(ExportExecutable, RunsAndMapsBadInputToExit3) {
   EXPECT_FALSE(fs::exists(root / "bad"));
   EXPECT_EQ(RunShell(base + " --solution " + a.solution + " --output " + (root / "bad").string() +
                 " --formats nonsense 2>/dev/null"), 2);
+  // A profile sets the drone figures, and for the M350 class the DJI aircraft and payload.
+  EXPECT_EQ(RunShell(base + " --solution " + a.solution + " --output " + (root / "m350").string() +
+                " --profile m350 --formats dji_kmz"), 0);
+  {
+    int err = 0;
+    zip_t* z = zip_open((root / "m350" / "mission_01.kmz").c_str(), ZIP_RDONLY, &err);
+    ASSERT_NE(z, nullptr);
+    std::string wl = ZipEntry(z, "wpmz/waylines.wpml");
+    zip_close(z);
+    EXPECT_NE(wl.find("<wpml:droneEnumValue>89</wpml:droneEnumValue>"), std::string::npos);
+    EXPECT_NE(wl.find("<wpml:payloadEnumValue>50</wpml:payloadEnumValue>"), std::string::npos);
+    json m350 = json::parse(ReadText(root / "m350" / "summary.json"));
+    EXPECT_EQ(m350["flight"]["profile"], "m350");
+    EXPECT_DOUBLE_EQ(m350["flight"]["battery_wh"].get<double>(), 2 * 263.2);
+    EXPECT_DOUBLE_EQ(m350["flight"]["cruise_speed_m_s"].get<double>(), 12.0);
+  }
   EXPECT_EQ(RunShell(base + " --solution " + a.solution + " --output " + (root / "bad").string() +
                 " --max_mission_items 2 2>/dev/null"), 2);
   EXPECT_EQ(RunShell(base + " --solution " + a.solution + " --output " + (root / "bad").string() +
@@ -1055,11 +1070,13 @@ TEST(ExportExecutable, RunsAndMapsBadInputToExit3) {
 
 TEST_F(ExportTest, ReportRendersInHeadlessChromium) {
   std::string html = ReadText(out_ / "report.html");
-  EXPECT_EQ(html.find("<script"), std::string::npos);
-  EXPECT_EQ(html.find("http://"), html.find("http://www.w3.org/2000/svg"));  // no external links
+  // Self-contained: scripts inline (three.js bundled), no external resources.
+  EXPECT_EQ(html.find("<script src"), std::string::npos);
+  EXPECT_EQ(html.find("<link"), std::string::npos);
+  EXPECT_EQ(html.find("src=\"http"), std::string::npos);
   size_t svgs = 0;
   for (size_t p = html.find("<svg"); p != std::string::npos; p = html.find("<svg", p + 1)) ++svgs;
-  EXPECT_EQ(svgs, 4u);
+  EXPECT_EQ(svgs, 5u);  // sorties chart + 4 plots (the 3D view: report_browser, ctest)
   if (!fs::exists("/usr/bin/chromium")) GTEST_SKIP() << "chromium is not installed";
   fs::path profile = root_ / "chromium_profile";
   fs::path shot = root_ / "report.png";
@@ -1079,7 +1096,7 @@ TEST_F(ExportTest, ReportRendersInHeadlessChromium) {
   for (size_t p = rendered.find("<svg"); p != std::string::npos; p = rendered.find("<svg", p + 1)) {
     ++rendered_svgs;
   }
-  EXPECT_EQ(rendered_svgs, 4u);
+  EXPECT_EQ(rendered_svgs, 5u);
   EXPECT_NE(rendered.find("GA convergence"), std::string::npos);
   EXPECT_NE(rendered.find("Coverage map"), std::string::npos);
   EXPECT_NE(rendered.find("Energy per leg"), std::string::npos);
@@ -1181,7 +1198,7 @@ TEST(ExportReport, ManySamplesAreBinnedOnTheMap) {
   EXPECT_NE(svg.find("<rect x="), std::string::npos);
   size_t svgs = 0;
   for (size_t p = html.find("<svg"); p != std::string::npos; p = html.find("<svg", p + 1)) ++svgs;
-  EXPECT_EQ(svgs, 4u);
+  EXPECT_EQ(svgs, 5u);  // the sorties chart and the four plots
   fs::remove_all(root);
 }
 
@@ -1253,6 +1270,13 @@ TEST(ExportSorties, OneSortieMissionsAreUnchanged) {
   check(root / "one");
   EXPECT_EQ(r.summary["sorties"].size(), 1u);
   EXPECT_NEAR(r.summary["sorties"][0]["solution_energy_j"].get<double>(), sol.energy_j, 1e-3);
+  // battery_wh 0 (unlimited): no shares, one battery, the same missions.
+  opt.drone.battery_wh = 0;
+  auto u = RunExport(opt, Inputs(sc, root / "unlimited"));
+  check(root / "unlimited");
+  EXPECT_TRUE(u.summary["sorties"][0]["battery_share"].is_null());
+  EXPECT_TRUE(u.summary["sorties"][0]["budget_share"].is_null());
+  EXPECT_EQ(u.summary["flight"]["batteries"], 1);
   fs::remove_all(root);
 }
 
@@ -1486,6 +1510,12 @@ TEST(ExportSorties, EveryFormatHoldsOneMissionPerSortie) {
     ++folders;
   }
   EXPECT_EQ(folders, 3u);
+  std::set<std::string> styles;
+  for (auto* st = kml.RootElement()->FirstChildElement("Document")->FirstChildElement("Style"); st;
+       st = st->NextSiblingElement("Style")) {
+    styles.insert(st->FirstChildElement("LineStyle")->FirstChildElement("color")->GetText());
+  }
+  EXPECT_EQ(styles.size(), 3u);  // a colour per sortie
 
   // GeoJSON: a sortie on every feature, one path per sortie.
   json g = json::parse(ReadText(out / "flight.geojson"));

@@ -1,6 +1,6 @@
 // Tests of the runner `viewtour` as a process, against fake stages (testdata/fake_stage.sh:
 // same --describe contract, outputs that depend only on options and input bytes) for the cache
-// logic, and against the real stages on the demo scene when they are built.
+// logic. The runner against the real stages: tests/end_to_end_test.cpp.
 #include <signal.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
@@ -203,6 +203,74 @@ TEST_F(RunnerTest, CameraBlockReachesEveryStageDeclaringTheOption) {
   WritePipeline("  - name: a\n    mesh: meshes/a.obj\n    camera: {focal_mm: 24}\n");
   Result r = Viewtour("run");
   ExpectWords(r, "a", {"skipped", "ran", "ran", "ran", "ran", "ran"});
+}
+
+TEST_F(RunnerTest, DroneBlockReachesOnlyTheStagesDeclaringEachKey) {
+  // SPEC 2.7: drone: works like camera: each key goes to the stages that declare it.
+  WritePipeline("  - {name: a, mesh: meshes/a.obj}\n",
+                "drone:\n  profile: m350\n  battery_wh: 100\n");
+  ASSERT_EQ(Viewtour("run").rc, 0);
+  fs::path runs = dir_ / "work" / "runs" / "a";
+  std::string vp = Read(runs / "viewpoints" / "viewpoints.h5");
+  std::string opt = Read(runs / "optimize" / "solution.h5");
+  std::string ex = Read(runs / "export" / "export" / "plan.csv");
+  EXPECT_NE(vp.find("option profile m350"), std::string::npos) << vp;
+  EXPECT_EQ(vp.find("battery_wh"), std::string::npos) << vp;  // viewpoints does not declare it
+  EXPECT_NE(opt.find("option profile m350"), std::string::npos) << opt;
+  EXPECT_NE(opt.find("option battery_wh 100.0"), std::string::npos) << opt;
+  EXPECT_NE(ex.find("option battery_wh 100.0"), std::string::npos) << ex;
+  EXPECT_EQ(Read(runs / "graph" / "graph.h5").find("profile"), std::string::npos);
+  // A battery change reruns only the stages that take the battery; the cache key follows it.
+  Result r = Viewtour("run --set drone.battery_wh=50");
+  ASSERT_EQ(r.rc, 0) << r.out;
+  ExpectWords(r, "a", {"skipped", "skipped", "skipped", "skipped", "ran", "ran"});
+  EXPECT_NE(r.out.find("option battery_wh changed (100.0 -> 50.0)"), std::string::npos) << r.out;
+  // The dataset's drone block wins over the shared one, and DATASET.drone.key=value over both.
+  WritePipeline("  - name: a\n    mesh: meshes/a.obj\n    drone: {gimbal_pitch_deg: [-90, 0]}\n",
+                "drone:\n  profile: m350\n  battery_wh: 100\n");
+  r = Viewtour("run");
+  ASSERT_EQ(r.rc, 0) << r.out;
+  ExpectWords(r, "a", {"skipped", "ran", "ran", "ran", "ran", "ran"});
+  EXPECT_NE(Read(runs / "viewpoints" / "viewpoints.h5").find("option gimbal_pitch_deg -90.0,0.0"),
+            std::string::npos);
+  r = Viewtour("run --set a.drone.profile=px4_x500");
+  ASSERT_EQ(r.rc, 0) << r.out;
+  EXPECT_NE(Read(runs / "viewpoints" / "viewpoints.h5").find("option profile px4_x500"),
+            std::string::npos);
+  EXPECT_NE(Read(runs / "optimize" / "solution.h5").find("option profile px4_x500"),
+            std::string::npos);
+  // A stage block still wins over the shared drone block for its own stage.
+  WritePipeline("  - {name: a, mesh: meshes/a.obj}\n",
+                "drone:\n  battery_wh: 100\nexport:\n  battery_wh: 200\n");
+  ASSERT_EQ(Viewtour("run").rc, 0);
+  EXPECT_NE(Read(runs / "optimize" / "solution.h5").find("option battery_wh 100.0"), std::string::npos);
+  EXPECT_NE(Read(runs / "export" / "export" / "plan.csv").find("option battery_wh 200.0"),
+            std::string::npos);
+}
+
+TEST_F(RunnerTest, DroneKeysNoStageDeclaresAndBadValuesAreValidationErrors) {
+  WritePipeline("  - {name: a, mesh: meshes/a.obj}\n", "drone:\n  batery_wh: 3\n");
+  Result r = Viewtour("validate");
+  EXPECT_EQ(r.rc, 3) << r.out;
+  EXPECT_NE(r.out.find("drone.batery_wh: no stage declares this drone option"), std::string::npos)
+      << r.out;
+  WritePipeline("  - name: a\n    mesh: meshes/a.obj\n    drone: {profile: phantom}\n");
+  r = Viewtour("validate");
+  EXPECT_EQ(r.rc, 3) << r.out;
+  EXPECT_NE(r.out.find("datasets[0].drone.profile: 'phantom' is not one of mavic3e, m350, px4_x500"),
+            std::string::npos)
+      << r.out;
+  WritePipeline("  - {name: a, mesh: meshes/a.obj}\n", "drone: [1, 2]\n");
+  r = Viewtour("validate");
+  EXPECT_EQ(r.rc, 3) << r.out;
+  EXPECT_NE(r.out.find("drone: expected a mapping of key: value"), std::string::npos) << r.out;
+  WritePipeline("  - {name: a, mesh: meshes/a.obj}\n");
+  r = Viewtour("validate --set drone.battery_wh=-1");
+  EXPECT_NE(r.out.find("--set drone.battery_wh=-1: drone.battery_wh: -1.0 is below the minimum 0"),
+            std::string::npos)
+      << r.out;
+  r = Viewtour("validate --set nosuch.drone.profile=m350");
+  EXPECT_NE(r.out.find("no dataset named 'nosuch'"), std::string::npos) << r.out;
 }
 
 TEST_F(RunnerTest, KilledStageLeavesNoPromotedOutputAndTheNextRunRedoesIt) {
@@ -409,77 +477,6 @@ TEST_F(RunnerTest, SlurmScriptWritesOneJobPerStaleStageWithAfterokDependencies) 
   ASSERT_EQ(forced.rc, 0) << forced.out;
   std::string surface = Read(dir_ / "jobs2" / "a.surface.sbatch");
   EXPECT_NE(surface.find("--stage surface --force surface --threads"), std::string::npos) << surface;
-}
-
-// The real stages on the bundled demo scene (skipped until all six are built).
-class DemoTest : public ::testing::Test {};
-
-TEST_F(DemoTest, RealStagesRerunOnlyWhatChanged) {
-  // The stages next to viewtour, or where VIEWTOUR_STAGES_DIR says (the runner reads it too).
-  const char* env = std::getenv("VIEWTOUR_STAGES_DIR");
-  fs::path bin = env && *env ? fs::path(env) : fs::path(VIEWTOUR_BIN_DIR);
-  for (const char* s : kStages) {
-    if (!fs::exists(bin / (std::string("viewtour-") + s))) {
-      GTEST_SKIP() << "viewtour-" << s << " is not built";
-    }
-  }
-  fs::path pipeline = fs::path(VIEWTOUR_SOURCE_DIR) / "pipeline.yaml";
-  fs::path work = fs::temp_directory_path() / ("viewtour-demo-test-" + std::to_string(getpid()));
-  fs::remove_all(work);
-  // The greedy solver keeps this fast; the GA's own tests cover it.
-  std::string base = std::string("SOURCE_DATE_EPOCH=1700000000 ") + VIEWTOUR_EXE + " run " +
-                     pipeline.string() + " --set workdir=" + work.string() +
-                     " --set optimize.solver=greedy";
-  Result first = Sh(base);
-  ASSERT_EQ(first.rc, 0) << first.out;
-  ExpectWords(first, "demo", kAllRan);
-  auto t0 = std::chrono::steady_clock::now();
-  Result second = Sh(base);
-  double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  std::printf("no-change rerun of the demo: %.2f s\n", seconds);
-  ExpectWords(second, "demo", kAllSkipped);
-  Result opt = Sh(base + " --set optimize.seed=7");
-  ASSERT_EQ(opt.rc, 0) << opt.out;
-  ExpectWords(opt, "demo", {"skipped", "skipped", "skipped", "skipped", "ran", "ran"});
-  Result threads = Sh(base + " --set visibility.threads=1 --set surface.log_level=warn");
-  ExpectWords(threads, "demo", kAllSkipped);
-  EXPECT_TRUE(fs::exists(work / "runs" / "demo" / "export" / "export" / "mission_01.plan"));
-  fs::remove_all(work);
-}
-
-TEST_F(DemoTest, ExamplePipelinesMatchTheRealStages) {
-  const char* env = std::getenv("VIEWTOUR_STAGES_DIR");
-  fs::path bin = env && *env ? fs::path(env) : fs::path(VIEWTOUR_BIN_DIR);
-  for (const char* s : kStages) {
-    if (!fs::exists(bin / (std::string("viewtour-") + s))) {
-      GTEST_SKIP() << "viewtour-" << s << " is not built";
-    }
-  }
-  fs::path examples = fs::path(VIEWTOUR_SOURCE_DIR) / "datasets" / "examples";
-  fs::path tile = fs::path(VIEWTOUR_SHARED_DATASETS) / "denhaag_tile01_lod2_terrain";
-  if (fs::exists(tile)) {
-    Result r = Sh(std::string(VIEWTOUR_EXE) + " validate " + (examples / "denhaag_tile.yaml").string());
-    EXPECT_EQ(r.rc, 0) << r.out;
-  }
-  // UrbanScene3D is not shipped: every option must be valid, only the meshes are missing.
-  Result r = Sh(std::string(VIEWTOUR_EXE) + " validate " + (examples / "urbanscene3d.yaml").string());
-  std::istringstream lines(r.out);
-  std::string line;
-  int missing = 0;
-  while (std::getline(lines, line)) {
-    if (line.empty()) continue;
-    if (line.find("does not exist, expected a mesh file") != std::string::npos) {
-      ++missing;
-    } else if (line.rfind("viewtour: error:", 0) != 0 || line.find("does not exist") == std::string::npos) {
-      ADD_FAILURE() << "unexpected: " << line;
-    }
-  }
-  if (!fs::exists(fs::path(std::getenv("HOME") ? std::getenv("HOME") : "/") / "data" / "UrbanScene3D")) {
-    EXPECT_EQ(missing, 3) << r.out;
-  }
-  Result top = Sh(std::string(VIEWTOUR_EXE) + " validate " +
-                  (fs::path(VIEWTOUR_SOURCE_DIR) / "pipeline.yaml").string());
-  EXPECT_EQ(top.rc, 0) << top.out;
 }
 
 }  // namespace

@@ -186,7 +186,8 @@ Solution Work::ToSolution() const {
 }
 
 double Work::Fitness() const {
-  const double e = in_.hover_j_per_photo > 0 ? energy_ + in_.hover_j_per_photo * static_cast<double>(photos_) : energy_;
+  double e = in_.hover_j_per_photo > 0 ? energy_ + in_.hover_j_per_photo * static_cast<double>(photos_) : energy_;
+  if (!cut_set_.empty()) e += kCutLock * static_cast<double>(cut_set_.size());
   return viewtour::Fitness(in_, e, coverage_, static_cast<double>(photos_));
 }
 

@@ -120,9 +120,11 @@ class Work {
   // Drops redundant photos among `poses` when that lowers F (viewpoints left empty are removed).
   void DropRedundant(const std::vector<uint32_t>& poses);
 
-  // Limited battery, joint split: the steps where the current tour's optimal split cuts (and the
+  // Limited battery, joint split: locks the current tour's optimal split. Its cut steps (and the
   // legs from and to the start) cost a landing at the best home and a take-off in the running
-  // energy from now on, so the moves see the sorties' legs; cleared by Load. Clears the log.
+  // energy and stay in place, so the moves work inside and between the sorties with their legs
+  // priced (the running figure is then the split's energy, up to each sortie using the best home
+  // per leg); cleared by Load. Clears the log.
   void UseSplitCuts();
 
   const Helpers& helpers() const { return h_; }
@@ -142,8 +144,12 @@ class Work {
   void EraseRaw(uint32_t k, bool log);
   void RebuildPositions();
   double Edge(uint32_t i, uint32_t j) const {
-    return cut_next_.empty() || cut_next_[i] != j ? in_.StepEnergy(i, j) : CutEnergy(i, j);
+    return cut_next_.empty() || cut_next_[i] != j ? in_.StepEnergy(i, j) : CutEnergy(i, j) - kCutLock;
   }
+  // A locked cut's step costs its landing and take-off minus kCutLock, so no move breaks it
+  // (breaking one would "save" the landing without removing the need for a cut); Fitness() adds
+  // kCutLock back per locked cut.
+  static constexpr double kCutLock = 1e7;
   double CutEnergy(uint32_t i, uint32_t j) const;
   double BestAddScore(uint32_t pose) const;
   uint32_t BestDirection(uint32_t k) const;

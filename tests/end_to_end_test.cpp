@@ -1,14 +1,17 @@
 // The runner `viewtour` with the real stages: the bundled demo pipeline end to end (cache
-// reruns), and the example pipeline files validated against the real stages' options.
+// reruns), a real city model end to end (ranges, geo-reference, byte-identical artifacts for
+// 1 and all threads), and the example pipeline files validated against the real stages' options.
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <map>
 #include <sstream>
 #include <string>
 #include <vector>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include "tests/test_helpers.h"
 
@@ -80,6 +83,85 @@ TEST_F(DemoTest, RealStagesRerunOnlyWhatChanged) {
   ExpectWords(threads, "demo", kAllSkipped);
   EXPECT_TRUE(fs::exists(work / "runs" / "demo" / "export" / "export" / "mission_01.plan"));
   fs::remove_all(work);
+}
+
+// Ten Dutch houses (3DBAG CityJSON, RD New coordinates) through all six stages with the runner:
+// the plan covers every constrained sample min_views times, lands where the houses are, and the
+// artifacts of every stage are the same bytes with one thread as with all cores.
+TEST_F(DemoTest, RealCityModelEndToEndIsDeterministicAndGeoreferenced) {
+  const fs::path root = test::FreshTempDir("real-e2e");
+  const std::string mesh = test::Dataset("bag3d_multi_lod_10bldg/multi_lod.city.json");
+  const fs::path pipeline = root / "pipeline.yaml";
+  {
+    std::ofstream out(pipeline);
+    out << "workdir: work\n"
+           "datasets:\n"
+           "  - name: bag3d\n"
+           "    mesh: " << mesh << "\n"
+           "    surface: {crs: \"EPSG:28992\"}\n"   // the file has RD coordinates, no CRS
+           "surface: {sample_spacing: 1.0}\n"
+           "viewpoints: {viewpoint_spacing: 8.0}\n"
+           "visibility: {min_views: 3}\n"
+           "optimize: {solver: greedy, seed: 1}\n"
+           "export: {formats: all}\n";
+  }
+  const std::string run = std::string("SOURCE_DATE_EPOCH=1700000000 ") + VIEWTOUR_EXE + " run " +
+                          pipeline.string();
+  Result all = Sh(run + " --set workdir=" + (root / "all").string());
+  ASSERT_EQ(all.rc, 0) << all.out;
+  ExpectWords(all, "bag3d", kAllRan);
+  std::string one_thread = " --set workdir=" + (root / "one").string();
+  for (const char* s : kStages) one_thread += std::string(" --set ") + s + ".threads=1";
+  Result one = Sh(run + one_thread);
+  ASSERT_EQ(one.rc, 0) << one.out;
+  ExpectWords(one, "bag3d", kAllRan);
+  ExpectWords(Sh(run + " --set workdir=" + (root / "all").string()), "bag3d", kAllSkipped);
+
+  // Every file every stage wrote (logs and status aside: they hold timings) is the same bytes.
+  size_t compared = 0;
+  for (const char* s : kStages) {
+    const fs::path a = root / "all" / "runs" / "bag3d" / s, b = root / "one" / "runs" / "bag3d" / s;
+    for (const auto& e : fs::recursive_directory_iterator(a)) {
+      if (!e.is_regular_file()) continue;
+      const std::string name = e.path().filename().string();
+      if (name == "log.txt" || name == "status.json") continue;
+      const fs::path other = b / fs::relative(e.path(), a);
+      ASSERT_TRUE(fs::exists(other)) << other;
+      EXPECT_TRUE(test::ReadFile(e.path()) == test::ReadFile(other)) << s << ": " << name << " differs";
+      ++compared;
+    }
+  }
+  std::printf("%zu files compared between 1 and all threads\n", compared);
+  EXPECT_GE(compared, 10u);
+
+  // Ranges: 348 LoD2.2 triangles of ten houses at 1-m spacing; the greedy plan is feasible.
+  const fs::path out = root / "all" / "runs" / "bag3d" / "export" / "export";
+  const nlohmann::json summary = nlohmann::json::parse(test::ReadFile(out / "summary.json"));
+  const auto& counts = summary["counts"];
+  EXPECT_EQ(counts["mesh_faces"].get<int>(), 348);
+  EXPECT_GT(counts["samples"].get<int>(), 800);
+  EXPECT_LT(counts["samples"].get<int>(), 3000);
+  EXPECT_GT(counts["viewpoints"].get<int>(), 20);
+  EXPECT_GE(counts["photos"].get<int>(), 10);
+  const auto& coverage = summary["coverage"];
+  EXPECT_GT(coverage["constrained_samples"].get<int>(), 0);
+  EXPECT_EQ(coverage["constrained_with_min_views"], coverage["constrained_samples"]);
+  EXPECT_GE(coverage["mean_views_per_sample"].get<double>(), 3.0);
+  EXPECT_GT(summary["flight"]["length_m"].get<double>(), 100.0);
+  EXPECT_LT(summary["flight"]["length_m"].get<double>(), 20000.0);
+  // RD New (153.3 km, 414.1 km) is near 's-Hertogenbosch: every waypoint of the QGC plan too.
+  EXPECT_EQ(summary["georef"]["crs"], "EPSG:28992");
+  const nlohmann::json plan = nlohmann::json::parse(test::ReadFile(out / "mission_01.plan"));
+  size_t waypoints = 0;
+  for (const auto& it : plan["mission"]["items"]) {
+    if (it["command"] != 16) continue;  // MAV_CMD_NAV_WAYPOINT
+    const double lat = it["params"][4].get<double>(), lon = it["params"][5].get<double>();
+    EXPECT_NEAR(lat, 51.716, 0.01);
+    EXPECT_NEAR(lon, 5.363, 0.015);
+    ++waypoints;
+  }
+  EXPECT_GT(waypoints, 10u);
+  fs::remove_all(root);
 }
 
 TEST_F(DemoTest, ExamplePipelinesMatchTheRealStages) {

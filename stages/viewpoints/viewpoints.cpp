@@ -311,7 +311,7 @@ void DeclareViewpointsOptions(Options& o) {
   o.AddInt("max_viewpoints", 20000, 1, 100000000,
            "cap on the number of viewpoints (even spatial thinning)");
   o.AddJson("start", "auto", "start/home: auto (ground-level corner at takeoff_height) or [x,y,z]");
-  o.AddDouble("takeoff_height", 10.0, 0, 10000, "height of start: auto above the ground, m");
+  o.AddDouble("takeoff_height", 10.0, 0, 10000, "height of start: auto and of the homes above the ground, m");
   o.AddJson("mandatory", nlohmann::json::array(), "user viewpoints [[x,y,z],...] in the local frame");
   o.AddJson("homes", nlohmann::json::array(),
             "extra takeoff/landing points besides the start: [[x,y,z] or {lat: .., lon: ..}, ...], "

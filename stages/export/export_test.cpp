@@ -1044,6 +1044,22 @@ TEST(ExportExecutable, RunsAndMapsBadInputToExit3) {
   EXPECT_FALSE(fs::exists(root / "bad"));
   EXPECT_EQ(RunShell(base + " --solution " + a.solution + " --output " + (root / "bad").string() +
                 " --formats nonsense 2>/dev/null"), 2);
+  // A profile sets the drone figures, and for the M350 class the DJI aircraft and payload.
+  EXPECT_EQ(RunShell(base + " --solution " + a.solution + " --output " + (root / "m350").string() +
+                " --profile m350 --formats dji_kmz"), 0);
+  {
+    int err = 0;
+    zip_t* z = zip_open((root / "m350" / "mission_01.kmz").c_str(), ZIP_RDONLY, &err);
+    ASSERT_NE(z, nullptr);
+    std::string wl = ZipEntry(z, "wpmz/waylines.wpml");
+    zip_close(z);
+    EXPECT_NE(wl.find("<wpml:droneEnumValue>89</wpml:droneEnumValue>"), std::string::npos);
+    EXPECT_NE(wl.find("<wpml:payloadEnumValue>50</wpml:payloadEnumValue>"), std::string::npos);
+    json m350 = json::parse(ReadText(root / "m350" / "summary.json"));
+    EXPECT_EQ(m350["flight"]["profile"], "m350");
+    EXPECT_DOUBLE_EQ(m350["flight"]["battery_wh"].get<double>(), 2 * 263.2);
+    EXPECT_DOUBLE_EQ(m350["flight"]["cruise_speed_m_s"].get<double>(), 12.0);
+  }
   EXPECT_EQ(RunShell(base + " --solution " + a.solution + " --output " + (root / "bad").string() +
                 " --max_mission_items 2 2>/dev/null"), 2);
   EXPECT_EQ(RunShell(base + " --solution " + a.solution + " --output " + (root / "bad").string() +
@@ -1054,11 +1070,13 @@ TEST(ExportExecutable, RunsAndMapsBadInputToExit3) {
 
 TEST_F(ExportTest, ReportRendersInHeadlessChromium) {
   std::string html = ReadText(out_ / "report.html");
-  EXPECT_EQ(html.find("<script"), std::string::npos);
-  EXPECT_EQ(html.find("http://"), html.find("http://www.w3.org/2000/svg"));  // no external links
+  // Self-contained: scripts inline (three.js bundled), no external resources.
+  EXPECT_EQ(html.find("<script src"), std::string::npos);
+  EXPECT_EQ(html.find("<link"), std::string::npos);
+  EXPECT_EQ(html.find("src=\"http"), std::string::npos);
   size_t svgs = 0;
   for (size_t p = html.find("<svg"); p != std::string::npos; p = html.find("<svg", p + 1)) ++svgs;
-  EXPECT_EQ(svgs, 4u);
+  EXPECT_EQ(svgs, 5u);  // sorties chart + 4 plots (the 3D view: report_browser, ctest)
   if (!fs::exists("/usr/bin/chromium")) GTEST_SKIP() << "chromium is not installed";
   fs::path profile = root_ / "chromium_profile";
   fs::path shot = root_ / "report.png";
@@ -1078,7 +1096,7 @@ TEST_F(ExportTest, ReportRendersInHeadlessChromium) {
   for (size_t p = rendered.find("<svg"); p != std::string::npos; p = rendered.find("<svg", p + 1)) {
     ++rendered_svgs;
   }
-  EXPECT_EQ(rendered_svgs, 4u);
+  EXPECT_EQ(rendered_svgs, 5u);
   EXPECT_NE(rendered.find("GA convergence"), std::string::npos);
   EXPECT_NE(rendered.find("Coverage map"), std::string::npos);
   EXPECT_NE(rendered.find("Energy per leg"), std::string::npos);
@@ -1180,7 +1198,7 @@ TEST(ExportReport, ManySamplesAreBinnedOnTheMap) {
   EXPECT_NE(svg.find("<rect x="), std::string::npos);
   size_t svgs = 0;
   for (size_t p = html.find("<svg"); p != std::string::npos; p = html.find("<svg", p + 1)) ++svgs;
-  EXPECT_EQ(svgs, 4u);
+  EXPECT_EQ(svgs, 5u);  // the sorties chart and the four plots
   fs::remove_all(root);
 }
 

@@ -664,6 +664,28 @@ TEST_F(GraphExecutable, WritesAGraphThatRecordsItsInputs) {
   EXPECT_EQ(h.params["adjacency_radius"], 16);
 }
 
+TEST_F(GraphExecutable, HomesOfViewpointsH5AreLinkedAndReported) {
+  // A home east of the wall (index 4) that only its links join to the rest: viewpoints.h5's
+  // /viewpoints/homes reaches the stage, and graph.h5's stats and the log say what it keeps.
+  ViewpointsData v = MakeViewpoints({{-5, 0, 10}, {5, 0, 11}, {-5, 15, 12}, {5, 15, 14}, {60, 0, 10},
+                                     {40, 30, 10}});
+  v.homes = {0, 4};
+  ArtifactHeader hv;
+  hv.producer = "graph_test";
+  hv.inputs = nlohmann::json::array({InputEntry("surface", surface_)});
+  WriteViewpoints(viewpoints_, hv, v);
+  std::string out = (dir_ / "graph.h5").string();
+  ASSERT_EQ(Run(Inputs() + " --output " + out + " --adjacency_radius 16 --start_links 1 "
+                "--component_links 0"), 0) << Log();
+  GraphData g = ReadGraph(out);
+  EXPECT_EQ(g.kept, (std::vector<uint8_t>{1, 1, 1, 1, 1, 1}));
+  EXPECT_EQ(g.stats.at("homes"), 2);
+  EXPECT_EQ(g.stats.at("home_links"), 1);
+  EXPECT_EQ(g.stats.at("kept_only_by_extra_homes"), 1);  // 5: 36 m from the others, linked to home 4
+  EXPECT_GE(FindEdge(g, 4, 5), 0);
+  EXPECT_NE(Log().find("1 viewpoint(s) kept only thanks to them"), std::string::npos) << Log();
+}
+
 TEST_F(GraphExecutable, ByteIdenticalForOneAndTwoThreads) {
   // The random city of RunGraph.OneAndTwoThreadsGiveTheSameGraph, written as artifacts.
   RandomScene scene = MakeRandomScene();

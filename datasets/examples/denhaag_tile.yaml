@@ -32,6 +32,10 @@ viewpoints:
   target_gsd_cm: 1.5      # standoff about 55 m with this camera
   viewpoint_spacing: 20.0 # m between candidates
   max_viewpoints: 2000
+  # Extra takeoff/landing points for sorties (SPEC 2.7), three open spots in the tile's streets
+  # (checked: each 10 m above the terrain, clear of the buildings; docs/viewpoints-visibility.md):
+  # homes: [{lat: 52.103285, lon: 4.271605}, {lat: 52.103882, lon: 4.273927},
+  #         {lat: 52.105941, lon: 4.269788}]
 visibility: {}
 graph: {}
 optimize:

@@ -12,6 +12,12 @@ camera:            # 1-inch 20 MP survey camera (SPEC 2.2 default)
   image_width: 5472
   image_height: 3648
 
+# Shared drone (SPEC 2.7): passed to every stage that declares the key (viewpoints takes the
+# gimbal range; optimize and export the battery, hover and mission figures). Profiles and their
+# published figures: docs/sorties.md.
+drone:
+  profile: mavic3e   # DJI Mavic 3 Enterprise class, 77 Wh, gimbal -90..+35 deg
+
 datasets:
   - name: denhaag_tile01
     # CityJSON keeps the CRS (EPSG:7415), so exports are geo-referenced without geo_origin.
@@ -26,6 +32,10 @@ viewpoints:
   target_gsd_cm: 1.5      # standoff about 55 m with this camera
   viewpoint_spacing: 20.0 # m between candidates
   max_viewpoints: 2000
+  # Extra takeoff/landing points for sorties (SPEC 2.7), three open spots in the tile's streets
+  # (checked: each 10 m above the terrain, clear of the buildings; docs/viewpoints-visibility.md):
+  # homes: [{lat: 52.103285, lon: 4.271605}, {lat: 52.103882, lon: 4.273927},
+  #         {lat: 52.105941, lon: 4.269788}]
 visibility: {}
 graph: {}
 optimize:

@@ -12,6 +12,12 @@ target_link_libraries(viewtour_surface_lib PUBLIC viewtour_common PRIVATE CGAL::
 add_executable(viewtour-surface main.cpp)
 target_link_libraries(viewtour-surface PRIVATE viewtour_surface_lib)
 
+# Issue 13 tools: reconstruction-like test meshes, and the geometric ground tags against labels.
+add_executable(reconstruct-like reconstruct_like_main.cpp)
+target_link_libraries(reconstruct-like PRIVATE viewtour_surface_lib)
+add_executable(ground-check ground_check_main.cpp)
+target_link_libraries(ground-check PRIVATE viewtour_surface_lib)
+
 file(GLOB surface_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
 if(surface_tests)
   add_executable(surface_test ${surface_tests})

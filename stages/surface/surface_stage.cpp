@@ -10,9 +10,11 @@
 #include "common/error.h"
 #include "common/log.h"
 #include "stages/surface/enclosed_samples.h"
+#include "stages/surface/ground_classification.h"
 #include "stages/surface/mesh_cleaning.h"
 #include "stages/surface/mesh_readers.h"
 #include "stages/surface/poisson_sampling.h"
+#include "stages/surface/sample_normals.h"
 
 namespace viewtour {
 namespace {
@@ -70,7 +72,7 @@ void CheckOutputWritable(const std::string& output) {
 double EnclosedOffsetM(double sample_spacing_m) { return std::max(0.05, 0.05 * sample_spacing_m); }
 
 StageInfo SurfaceStageInfo() {
-  return {"viewtour-surface", "0.3.0",
+  return {"viewtour-surface", "0.4.0",
           "mesh file -> cleaned mesh and Poisson-disk surface samples (surface.h5)"};
 }
 
@@ -97,6 +99,13 @@ void DeclareSurfaceOptions(Options& o) {
   o.AddString("buried_samples", "drop", {"drop", "keep"},
               "drop: no samples buried under the terrain or a building's base (a ray straight "
               "up meets a ground-tagged face from below, or a downward ground face within 1 m)");
+  o.AddString("ground_source", "auto", {"auto", "labels", "geometry"},
+              "which faces are ground: labels (CityJSON types/semantics, object names), geometry "
+              "(a terrain model from the lowest surfaces), auto = labels when the mesh has any, "
+              "else geometry");
+  o.AddDouble("normal_radius", 1.0, 0, 100,
+              "sample normals are averaged over the faces within this many sample_spacing of the "
+              "sample (same side of a crease); 0 = the sample's own face normal");
   AddCommonOptions(o);
 }
 
@@ -121,6 +130,8 @@ SurfaceOptions SurfaceOptionsFrom(const Options& o) {
   s.seed = static_cast<uint64_t>(o.GetInt("seed"));
   s.drop_enclosed = o.GetString("enclosed_samples") == "drop";
   s.drop_buried = o.GetString("buried_samples") == "drop";
+  s.ground_source = o.GetString("ground_source");
+  s.normal_radius = o.GetDouble("normal_radius");
   return s;
 }
 
@@ -164,6 +175,33 @@ SurfaceData RunSurface(const SurfaceOptions& opt, const std::string& mesh_path) 
   if (mesh.num_faces() == 0) {
     throw InputError(mesh_path + ": no faces are left after removing degenerate ones, expected "
                      "a surface with area");
+  }
+
+  // Ground without labels (docs/surface.md): a geometric terrain classification.
+  {
+    const size_t labelled = static_cast<size_t>(
+        std::count_if(mesh.face_ground.begin(), mesh.face_ground.end(), [](uint8_t g) { return g != 0; }));
+    const bool geometric = opt.ground_source == "geometry" ||
+                           (opt.ground_source == "auto" && labelled == 0);
+    out.stats["ground_faces_labelled"] = static_cast<double>(labelled);
+    out.stats["ground_geometric"] = geometric ? 1 : 0;
+    if (geometric) {
+      auto g0 = std::chrono::steady_clock::now();
+      GroundClassResult gc = ClassifyGround(mesh.vertices, mesh.faces);
+      mesh.face_ground = std::move(gc.ground);
+      out.stats["ground_faces_geometric"] = static_cast<double>(gc.tagged);
+      out.stats["ground_cell_m"] = gc.cell_m;
+      double gs = std::chrono::duration<double>(std::chrono::steady_clock::now() - g0).count();
+      out.stats["ground_seconds"] = RecordedSeconds(gs);
+      out.stats["ground_faces_grown"] = static_cast<double>(gc.grown);
+      spdlog::info("ground faces: {} of {} (geometric, {} of them by their patch; {} labelled; "
+                   "{} of {} cells of {:.2f} m on the terrain) in {:.2f} s",
+                   gc.tagged, mesh.num_faces(), gc.grown, labelled, gc.ground_cells, gc.cells,
+                   gc.cell_m, gs);
+    } else {
+      out.stats["ground_faces_geometric"] = 0;
+      spdlog::info("ground faces: {} of {} (labels)", labelled, mesh.num_faces());
+    }
   }
 
   // Which faces may carry samples.
@@ -268,6 +306,24 @@ SurfaceData RunSurface(const SurfaceOptions& opt, const std::string& mesh_path) 
                  std::chrono::duration<double>(std::chrono::steady_clock::now() - b0).count());
   }
   out.stats["buried_samples_dropped"] = static_cast<double>(buried);
+
+  // Sample normals from the surface around each sample (docs/surface.md).
+  double normal_radius_m = opt.normal_radius * opt.sample_spacing_m;
+  {
+    auto n0 = std::chrono::steady_clock::now();
+    SampleNormalsResult sn = SmoothSampleNormals(mesh.vertices, mesh.faces, face_normal,
+                                                 samples.points, samples.face, normal_radius_m,
+                                                 down_limit);
+    sample_normal = std::move(sn.normals);
+    double ns = std::chrono::duration<double>(std::chrono::steady_clock::now() - n0).count();
+    out.stats["normal_radius_m"] = normal_radius_m;
+    out.stats["normals_changed"] = static_cast<double>(sn.changed);
+    out.stats["normals_mean_change_deg"] = sn.mean_change_deg;
+    out.stats["normals_seconds"] = RecordedSeconds(ns);
+    spdlog::info("sample normals over {} m: {} of {} moved by more than 1 deg (mean {:.2f} deg) "
+                 "in {:.2f} s", normal_radius_m, sn.changed, samples.face.size(),
+                 sn.mean_change_deg, ns);
+  }
   const size_t m = samples.face.size();
   out.stats["sampled_area_m2"] = samples.area_m2;
   out.stats["candidates"] = static_cast<double>(samples.candidates);

@@ -23,6 +23,8 @@ struct SurfaceOptions {
   uint64_t seed = 1;
   bool drop_enclosed = true;       // enclosed_samples: drop (samples on surfaces no camera sees)
   bool drop_buried = true;         // buried_samples: drop (samples under a ground-tagged face)
+  std::string ground_source = "auto";  // auto | labels | geometry
+  double normal_radius = 1.0;      // × sample_spacing; 0 = face normals
 };
 
 // Offset along the normal of the enclosed-sample test: max(0.05 m, 0.05 × spacing).

@@ -187,6 +187,47 @@ class PoseCounter {
   std::map<std::array<int64_t, 3>, std::vector<uint32_t>> cells_;
 };
 
+// Up to this many repair positions per sample from the whole-window search.
+constexpr int kWindowSlots = 8;
+
+struct WindowSearch {
+  bool safe_any = false;                  // some position in the window is safe
+  std::vector<Eigen::Vector3d> positions; // safe positions that see the sample (<= kWindowSlots)
+};
+
+// The whole-window search of the coverage repair (docs/viewpoints-visibility.md): positions
+// w + s·dir for every distance s of `distances` (the visibility window) and every direction
+// of the incidence cone (tilts 0, 10, ..., 60, 69 degrees off the normal, 12 azimuths). Safe:
+// inside the altitude band and `clearance_ok`; seeing: framed by some direction, unoccluded,
+// and not inside a closed part. Stops after kWindowSlots seeing positions.
+template <typename GroundT, typename ClearanceT, typename CounterT>
+WindowSearch SearchWindow(const Eigen::Vector3d& w, const Eigen::Vector3d& n,
+                          const std::vector<double>& distances, const GroundT& ground,
+                          double min_altitude, double max_altitude, const ClearanceT& clearance_ok,
+                          const CounterT& counter, const RayScene& scene) {
+  WindowSearch res;
+  Eigen::Vector3d side =
+      n.cross(std::abs(n.x()) > 0.9 ? Eigen::Vector3d::UnitY() : Eigen::Vector3d::UnitX()).normalized();
+  Eigen::Vector3d side2 = n.cross(side);
+  const double tilts[8] = {0, 10, 20, 30, 40, 50, 60, 69};
+  for (double s : distances)
+    for (double tilt : tilts)
+      for (int a = 0; a < (tilt == 0 ? 1 : 12); ++a) {
+        double t = tilt * kDeg, az = (a * 30 + (int(tilt) / 10 % 2) * 15) * kDeg;
+        Eigen::Vector3d dir =
+            std::cos(t) * n + std::sin(t) * (std::cos(az) * side + std::sin(az) * side2);
+        Eigen::Vector3d c = w + s * dir;
+        double g = ground.At(c.x(), c.y());
+        if (c.z() < g + min_altitude || c.z() > g + max_altitude) continue;
+        if (!clearance_ok(c)) continue;
+        res.safe_any = true;
+        if (!counter.Sees(w, n, c) || scene.Inside(c)) continue;
+        res.positions.push_back(c);
+        if (int(res.positions.size()) >= kWindowSlots) return res;
+      }
+  return res;
+}
+
 }  // namespace
 
 double ViewpointsOptions::StandoffM() const {
@@ -504,7 +545,18 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
   //    for samples below min_views, add extra candidates around their normal that see them.
   size_t repaired = 0, under_before = 0, under_after = 0;
   std::vector<int> diag_place_fail, diag_sees_fail, diag_spacing;
-  std::vector<uint8_t> diag_valid;
+  std::vector<uint8_t> diag_valid, diag_window_safe, diag_window_searched;
+  size_t window_searched = 0, window_found = 0;
+  // The whole distance window of visibility's defaults, [safety, 2 d_view], near the standoff
+  // first (docs/viewpoints-visibility.md "Samples no one sees").
+  std::vector<double> window_distances;
+  for (double d : {d_view, 0.5 * d_view, 1.5 * d_view, 1.98 * d_view, 3 * safety, 2 * safety,
+                   1.25 * safety}) {
+    if (d < 1.05 * safety || d > 1.99 * d_view) continue;
+    bool dup = false;
+    for (double e : window_distances) dup |= std::abs(e - d) < 0.05 * d;
+    if (!dup) window_distances.push_back(d);
+  }
   size_t diag_no_slot_place = 0, diag_no_slot_sees = 0, diag_spacing_blocked = 0, diag_other = 0;
   if (opt.coverage_repair > 0 && m > 0) {
     PoseCounter counter(out, scene, safety, 2 * d_view, 70.0, 0.05);
@@ -527,14 +579,17 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
       targets.swap(next);
       if (round == 0) under_before = targets.size();
       if (targets.empty()) break;
-      // Repair candidates per under-observed sample, computed in parallel into fixed slots.
-      const int kSlots = 25;
+      // Repair candidates per under-observed sample, computed in parallel into fixed slots:
+      // 25 around the normal, then up to kWindowSlots from the whole-window search.
+      const int kSlots = 25 + kWindowSlots;
       std::vector<Eigen::Vector3d> rpos(targets.size() * kSlots);
       std::vector<uint8_t> rvalid(targets.size() * kSlots, 0);
       // Diagnostics per target: slots with no clear position, slots whose position does not see it.
       diag_place_fail.assign(targets.size(), 0);
       diag_sees_fail.assign(targets.size(), 0);
       diag_spacing.assign(targets.size(), 0);
+      diag_window_safe.assign(targets.size(), 0);
+      diag_window_searched.assign(targets.size(), 0);
       tbb::parallel_for(tbb::blocked_range<size_t>(0, targets.size(), 16), [&](const tbb::blocked_range<size_t>& r) {
         for (size_t i = r.begin(); i != r.end(); ++i) {
           uint32_t l = targets[i];
@@ -578,9 +633,27 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
               rpos[i * kSlots + e * 5 + a] = c;
               rvalid[i * kSlots + e * 5 + a] = 1;
             }
+          // Too few seeing slots: search the whole distance window and incidence cone.
+          int valid_slots = 0;
+          for (int j = 0; j < 25; ++j) valid_slots += rvalid[i * kSlots + j];
+          if (valid_slots >= kMinViews - have[i]) continue;
+          diag_window_searched[i] = 1;
+          WindowSearch found = SearchWindow(w, n, window_distances, ground, opt.min_altitude,
+                                            opt.max_altitude, clearance_ok, counter, scene);
+          diag_window_safe[i] = found.safe_any;
+          for (size_t j = 0; j < found.positions.size(); ++j) {
+            rpos[i * kSlots + 25 + j] = found.positions[j];
+            rvalid[i * kSlots + 25 + j] = 1;
+          }
         }
       });
       diag_valid = rvalid;
+      for (size_t i = 0; i < targets.size(); ++i) {
+        window_searched += diag_window_searched[i];
+        bool any = false;
+        for (int j = 25; j < kSlots; ++j) any |= rvalid[i * kSlots + j] != 0;
+        window_found += any;
+      }
       // Sequentially, in a fixed pseudo-random order of the samples: add a sample's repair
       // candidates (dart throwing, spacing halved each round) until it has min_views poses,
       // counting the poses that viewpoints added in this round already give it.
@@ -629,9 +702,11 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
       if (diag_place_fail.size() == targets.size()) {
         for (size_t i = 0; i < targets.size(); ++i) {
           if (!under[i]) continue;
+          const size_t slots = diag_valid.size() / targets.size();
           int valid_slots = 0;
-          for (int j = 0; j < 25; ++j) valid_slots += diag_valid[i * 25 + j];
-          if (valid_slots == 0 && diag_sees_fail[i] == 0) ++diag_no_slot_place;
+          for (size_t j = 0; j < slots; ++j) valid_slots += diag_valid[i * slots + j];
+          // No safe position: neither the slots nor the whole-window search found one.
+          if (valid_slots == 0 && diag_sees_fail[i] == 0 && !diag_window_safe[i]) ++diag_no_slot_place;
           else if (valid_slots == 0) ++diag_no_slot_sees;
           else if (diag_spacing[i] > 0) ++diag_spacing_blocked;
           else ++diag_other;
@@ -655,6 +730,8 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
   out.stats["repair_left_no_seeing_slot"] = double(diag_no_slot_sees);
   out.stats["repair_left_spacing_blocked"] = double(diag_spacing_blocked);
   out.stats["repair_left_other"] = double(diag_other);
+  out.stats["repair_window_searched"] = double(window_searched);
+  out.stats["repair_window_found"] = double(window_found);
   out.stats["ground_from_faces"] = ground.from_ground_faces() ? 1 : 0;
   out.stats["start_x"] = start.x(), out.stats["start_y"] = start.y(), out.stats["start_z"] = start.z();
   return out;
@@ -677,9 +754,12 @@ void RunViewpointsStage(const Options& options, const std::string& producer) {
   spdlog::info("{} viewpoints ({} clear candidates, spacing {:.2f} m, d_view {:.2f} m), {} directions -> {}",
                data.num_viewpoints(), data.stats["num_candidates_clear"], data.stats["viewpoint_spacing_used"],
                data.stats["d_view_m"], data.num_directions(), output);
-  spdlog::info("coverage repair: {} viewpoints added; under-observed samples {} before, {} after "
-               "(left: {} no clear slot, {} no seeing slot, {} spacing-blocked, {} other)",
-               data.stats["repair_viewpoints"], data.stats["under_observed_before_repair"],
+  spdlog::info("coverage repair: {} viewpoints added ({} samples searched over the whole window, "
+               "{} found positions there); under-observed samples {} before, {} after "
+               "(left: {} no safe position in the window, {} occluded from every safe position, "
+               "{} spacing-blocked, {} other)",
+               data.stats["repair_viewpoints"], data.stats["repair_window_searched"],
+               data.stats["repair_window_found"], data.stats["under_observed_before_repair"],
                data.stats["under_observed_after_repair"], data.stats["repair_left_no_clear_slot"],
                data.stats["repair_left_no_seeing_slot"], data.stats["repair_left_spacing_blocked"],
                data.stats["repair_left_other"]);

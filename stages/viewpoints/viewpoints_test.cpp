@@ -161,6 +161,37 @@ TEST(Viewpoints, RepairReportsWhyBuriedSamplesStayUnderObserved) {
   EXPECT_EQ(no_slot + v.stats.at("repair_left_spacing_blocked") + v.stats.at("repair_left_other"), after);
 }
 
+TEST(Viewpoints, RepairSearchesTheWholeWindowAndClassifiesWhatStaysUnseen) {
+  // Buried samples (under a terrain sheet at 1.5 m) have safe positions above the sheet, all
+  // occluded; the roof of a 150 m tower has no safe position at all (max_altitude 120 m).
+  SurfaceData s = BoxScene();
+  uint32_t b = uint32_t(s.num_vertices());
+  s.vertices.insert(s.vertices.end(), {-100, -100, 1.5, 100, -100, 1.5, 100, 100, 1.5, -100, 100, 1.5});
+  s.faces.insert(s.faces.end(), {b, b + 1, b + 2, b, b + 2, b + 3});
+  s.face_ground.insert(s.face_ground.end(), {1, 1});
+  const size_t before_tower = s.num_samples();
+  AddBox(s, {-60, 40, 0}, {-50, 50, 150}, 2.0);
+  size_t buried = 0, tower_roof = 0;
+  for (size_t l = 0; l < s.num_samples(); ++l) {
+    if (s.face_ground[s.sample_face[l]]) continue;
+    buried += s.points[3 * l + 2] < 1.5;
+    tower_roof += l >= before_tower && s.points[3 * l + 2] > 149;
+  }
+  ASSERT_EQ(tower_roof, 25u);
+  ViewpointsOptions o;
+  ViewpointsData v = RunViewpoints(o, s);
+  std::printf("left: %g no safe position, %g occluded, %g spacing, %g other; searched %g found %g\n",
+              v.stats.at("repair_left_no_clear_slot"), v.stats.at("repair_left_no_seeing_slot"),
+              v.stats.at("repair_left_spacing_blocked"), v.stats.at("repair_left_other"),
+              v.stats.at("repair_window_searched"), v.stats.at("repair_window_found"));
+  EXPECT_GE(v.stats.at("repair_left_no_clear_slot"), double(tower_roof));
+  EXPECT_GE(v.stats.at("repair_left_no_seeing_slot"), double(buried));
+  EXPECT_GE(v.stats.at("repair_window_searched"), double(tower_roof + buried));
+  EXPECT_EQ(v.stats.at("repair_left_no_clear_slot") + v.stats.at("repair_left_no_seeing_slot") +
+                v.stats.at("repair_left_spacing_blocked") + v.stats.at("repair_left_other"),
+            v.stats.at("under_observed_after_repair"));
+}
+
 TEST(Viewpoints, DeterministicForAnyThreadCount) {
   SurfaceData s = BoxScene();
   ViewpointsOptions o;

@@ -192,6 +192,7 @@ constexpr int kWindowSlots = 8;
 
 struct WindowSearch {
   bool safe_any = false;                  // some position in the window is safe
+  bool framed_any = false;                // some safe position has the sample in a camera's frame
   std::vector<Eigen::Vector3d> positions; // safe positions that see the sample (<= kWindowSlots)
 };
 
@@ -221,6 +222,8 @@ WindowSearch SearchWindow(const Eigen::Vector3d& w, const Eigen::Vector3d& n,
         if (c.z() < g + min_altitude || c.z() > g + max_altitude) continue;
         if (!clearance_ok(c)) continue;
         res.safe_any = true;
+        if (counter.FramePoses(w, n, c) == 0) continue;
+        res.framed_any = true;
         if (!counter.Sees(w, n, c) || scene.Inside(c)) continue;
         res.positions.push_back(c);
         if (int(res.positions.size()) >= kWindowSlots) return res;
@@ -558,6 +561,7 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
     if (!dup) window_distances.push_back(d);
   }
   size_t diag_no_slot_place = 0, diag_no_slot_sees = 0, diag_spacing_blocked = 0, diag_other = 0;
+  size_t diag_not_framed = 0;
   if (opt.coverage_repair > 0 && m > 0) {
     PoseCounter counter(out, scene, safety, 2 * d_view, 70.0, 0.05);
     std::vector<uint32_t> targets;
@@ -640,7 +644,7 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
           diag_window_searched[i] = 1;
           WindowSearch found = SearchWindow(w, n, window_distances, ground, opt.min_altitude,
                                             opt.max_altitude, clearance_ok, counter, scene);
-          diag_window_safe[i] = found.safe_any;
+          diag_window_safe[i] = found.safe_any ? (found.framed_any ? 2 : 1) : 0;
           for (size_t j = 0; j < found.positions.size(); ++j) {
             rpos[i * kSlots + 25 + j] = found.positions[j];
             rvalid[i * kSlots + 25 + j] = 1;
@@ -706,7 +710,12 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
           int valid_slots = 0;
           for (size_t j = 0; j < slots; ++j) valid_slots += diag_valid[i * slots + j];
           // No safe position: neither the slots nor the whole-window search found one.
-          if (valid_slots == 0 && diag_sees_fail[i] == 0 && !diag_window_safe[i]) ++diag_no_slot_place;
+          // Classified by the whole-window search where it ran (the positions themselves, in
+          // the window and cone), else by the 25 placed slots.
+          const bool searched = diag_window_searched[i] != 0;
+          if (valid_slots == 0 && searched && diag_window_safe[i] == 0) ++diag_no_slot_place;
+          else if (valid_slots == 0 && !searched && diag_sees_fail[i] == 0) ++diag_no_slot_place;
+          else if (valid_slots == 0 && searched && diag_window_safe[i] == 1) ++diag_not_framed;
           else if (valid_slots == 0) ++diag_no_slot_sees;
           else if (diag_spacing[i] > 0) ++diag_spacing_blocked;
           else ++diag_other;
@@ -728,6 +737,7 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
   out.stats["under_observed_after_repair"] = double(under_after);
   out.stats["repair_left_no_clear_slot"] = double(diag_no_slot_place);
   out.stats["repair_left_no_seeing_slot"] = double(diag_no_slot_sees);
+  out.stats["repair_left_not_framed"] = double(diag_not_framed);
   out.stats["repair_left_spacing_blocked"] = double(diag_spacing_blocked);
   out.stats["repair_left_other"] = double(diag_other);
   out.stats["repair_window_searched"] = double(window_searched);
@@ -757,11 +767,13 @@ void RunViewpointsStage(const Options& options, const std::string& producer) {
   spdlog::info("coverage repair: {} viewpoints added ({} samples searched over the whole window, "
                "{} found positions there); under-observed samples {} before, {} after "
                "(left: {} no safe position in the window, {} occluded from every safe position, "
-               "{} spacing-blocked, {} other)",
+               "{} framed by no camera direction from any safe position, {} spacing-blocked, "
+               "{} other)",
                data.stats["repair_viewpoints"], data.stats["repair_window_searched"],
                data.stats["repair_window_found"], data.stats["under_observed_before_repair"],
                data.stats["under_observed_after_repair"], data.stats["repair_left_no_clear_slot"],
-               data.stats["repair_left_no_seeing_slot"], data.stats["repair_left_spacing_blocked"],
+               data.stats["repair_left_no_seeing_slot"], data.stats["repair_left_not_framed"],
+               data.stats["repair_left_spacing_blocked"],
                data.stats["repair_left_other"]);
 }
 

@@ -158,7 +158,9 @@ TEST(Viewpoints, RepairReportsWhyBuriedSamplesStayUnderObserved) {
   EXPECT_GE(after, double(buried));
   double no_slot = v.stats.at("repair_left_no_clear_slot") + v.stats.at("repair_left_no_seeing_slot");
   EXPECT_GE(no_slot, double(buried));
-  EXPECT_EQ(no_slot + v.stats.at("repair_left_spacing_blocked") + v.stats.at("repair_left_other"), after);
+  EXPECT_EQ(no_slot + v.stats.at("repair_left_not_framed") + v.stats.at("repair_left_spacing_blocked") +
+                v.stats.at("repair_left_other"),
+            after);
 }
 
 TEST(Viewpoints, RepairSearchesTheWholeWindowAndClassifiesWhatStaysUnseen) {
@@ -180,15 +182,18 @@ TEST(Viewpoints, RepairSearchesTheWholeWindowAndClassifiesWhatStaysUnseen) {
   ASSERT_EQ(tower_roof, 25u);
   ViewpointsOptions o;
   ViewpointsData v = RunViewpoints(o, s);
-  std::printf("left: %g no safe position, %g occluded, %g spacing, %g other; searched %g found %g\n",
+  std::printf("left: %g no safe position, %g occluded, %g not framed, %g spacing, %g other; "
+              "searched %g found %g\n",
               v.stats.at("repair_left_no_clear_slot"), v.stats.at("repair_left_no_seeing_slot"),
+              v.stats.at("repair_left_not_framed"),
               v.stats.at("repair_left_spacing_blocked"), v.stats.at("repair_left_other"),
               v.stats.at("repair_window_searched"), v.stats.at("repair_window_found"));
   EXPECT_GE(v.stats.at("repair_left_no_clear_slot"), double(tower_roof));
   EXPECT_GE(v.stats.at("repair_left_no_seeing_slot"), double(buried));
   EXPECT_GE(v.stats.at("repair_window_searched"), double(tower_roof + buried));
   EXPECT_EQ(v.stats.at("repair_left_no_clear_slot") + v.stats.at("repair_left_no_seeing_slot") +
-                v.stats.at("repair_left_spacing_blocked") + v.stats.at("repair_left_other"),
+                v.stats.at("repair_left_not_framed") + v.stats.at("repair_left_spacing_blocked") +
+                v.stats.at("repair_left_other"),
             v.stats.at("under_observed_after_repair"));
 }
 

@@ -63,10 +63,8 @@ struct Ga {
   bool OutOfTime() const { return opt.time_limit_s > 0 && Since(t0) >= opt.time_limit_s; }
 
   void Improve(Work& w, Rng& rng) {
-    const bool cuts = in.limited() && opt.split_in_search && additions();
     for (int round = 0; round < 4 && !OutOfTime(); ++round) {
       bool changed = false;
-      if (cuts) w.UseSplitCuts();
       if (opt.ls_photos) changed |= w.PhotoLocalSearch();
       if (opt.ls_viewpoints) changed |= w.ViewpointLocalSearch(rng, 60);
       if (opt.ls_swaps) changed |= w.SwapLocalSearch(rng, 200);

@@ -71,8 +71,6 @@ Work::Work(const Helpers& helpers) : h_(helpers), in_(*helpers.in) {
 }
 
 void Work::Load(const Individual& ind) {
-  for (uint32_t i : cut_set_) cut_next_[i] = UINT32_MAX;
-  cut_set_.clear();
   for (uint32_t k : touched_) mask_[k] = 0;
   for (uint32_t k : tour_) pos_[k] = -1;
   touched_.clear();
@@ -120,36 +118,35 @@ Individual Work::Export() const {
   ind.fitness = Fitness();
   if (in_.limited() && h_.split_in_search) {
     ind.fitness = SplitFitness();
+    const size_t s = tour_.size() - 1;
+    if (s >= 4) {
+      // Open the cycle elsewhere: stops from position r on, then the stops before r.
+      std::vector<uint32_t> rotated(tour_.size());
+      std::vector<uint64_t> masks(tour_.size());
+      size_t best_r = 1;
+      for (int q = 1; q < kRotations; ++q) {
+        size_t r = 1 + (static_cast<size_t>(q) * s) / kRotations;
+        if (r <= 1 || r > s) continue;
+        rotated[0] = 0;
+        for (size_t i = 0; i < s; ++i) rotated[1 + i] = tour_[1 + (r - 1 + i) % s];
+        std::vector<int> photos_at(rotated.size());
+        for (size_t i = 0; i < rotated.size(); ++i) photos_at[i] = __builtin_popcountll(mask_[rotated[i]]);
+        SortieSplit split = SplitTour(in_, rotated, photos_at);
+        if (!split.ok) continue;
+        double f = viewtour::Fitness(in_, split.energy_j, coverage_, static_cast<double>(photos_));
+        if (f < ind.fitness - 1e-12) ind.fitness = f, best_r = r;
+      }
+      if (best_r != 1) {
+        for (size_t i = 0; i < s; ++i) {
+          ind.tour[1 + i] = tour_[1 + (best_r - 1 + i) % s];
+          ind.mask[1 + i] = mask_[ind.tour[1 + i]];
+        }
+      }
+    }
     double f = std::isfinite(ind.fitness) ? ind.fitness : 1e6;
     ind.penalized += f - Fitness();
   }
   return ind;
-}
-
-double Work::CutEnergy(uint32_t i, uint32_t j) const {
-  double best = std::numeric_limits<double>::infinity();
-  for (size_t h = 0; h < in_.homes.size(); ++h) best = std::min(best, in_.leg_back[h][i] + in_.leg_out[h][j]);
-  return best;
-}
-
-void Work::UseSplitCuts() {
-  if (!in_.limited() || tour_.size() < 2) return;
-  SortieSplit split;
-  SplitFitness(&split);
-  if (!split.ok) return;
-  if (cut_next_.empty()) cut_next_.assign(in_.num_viewpoints, UINT32_MAX);
-  for (uint32_t i : cut_set_) cut_next_[i] = UINT32_MAX;
-  cut_set_.clear();
-  auto cut = [&](uint32_t i, uint32_t j) {
-    cut_next_[i] = j;
-    cut_set_.push_back(i);
-  };
-  const size_t s = tour_.size() - 1;
-  cut(0, tour_[1]);
-  for (size_t q = 1; q + 1 < split.first.size(); ++q) cut(tour_[split.first[q] - 1], tour_[split.first[q]]);
-  cut(tour_[s], 0);
-  energy_ = RecomputeEnergy();
-  log_.clear();
 }
 
 double Work::SplitFitness(SortieSplit* out) const {
@@ -187,7 +184,6 @@ Solution Work::ToSolution() const {
 
 double Work::Fitness() const {
   double e = in_.hover_j_per_photo > 0 ? energy_ + in_.hover_j_per_photo * static_cast<double>(photos_) : energy_;
-  if (!cut_set_.empty()) e += kCutLock * static_cast<double>(cut_set_.size());
   return viewtour::Fitness(in_, e, coverage_, static_cast<double>(photos_));
 }
 

@@ -66,6 +66,10 @@ class Work {
   // split (SplitTour), the one individuals are ranked by.
   double Fitness() const;
   double SplitFitness(SortieSplit* split = nullptr) const;
+  // The giant tour is a cycle through the start; its split reads it from the stop after the
+  // start. Export() of a limited-battery, joint-split individual also tries kRotations other
+  // places to open the cycle and keeps the rotation whose split is cheapest.
+  static constexpr int kRotations = 16;
   double Penalized() const;
   long long deficit() const { return deficit_; }
   double energy() const { return energy_; }
@@ -120,13 +124,6 @@ class Work {
   // Drops redundant photos among `poses` when that lowers F (viewpoints left empty are removed).
   void DropRedundant(const std::vector<uint32_t>& poses);
 
-  // Limited battery, joint split: locks the current tour's optimal split. Its cut steps (and the
-  // legs from and to the start) cost a landing at the best home and a take-off in the running
-  // energy and stay in place, so the moves work inside and between the sorties with their legs
-  // priced (the running figure is then the split's energy, up to each sortie using the best home
-  // per leg); cleared by Load. Clears the log.
-  void UseSplitCuts();
-
   const Helpers& helpers() const { return h_; }
   // Faster swap search (stamped overlap lists, unremovable photos skipped before scoring).
   // Same moves, same results; off only for the benchmark's ablation.
@@ -143,13 +140,7 @@ class Work {
   void InsertRaw(uint32_t k, size_t position, bool log);
   void EraseRaw(uint32_t k, bool log);
   void RebuildPositions();
-  double Edge(uint32_t i, uint32_t j) const {
-    return cut_next_.empty() || cut_next_[i] != j ? in_.StepEnergy(i, j) : CutEnergy(i, j) - kCutLock;
-  }
-  // A locked cut's step costs its landing and take-off minus kCutLock, so no move breaks it
-  // (breaking one would "save" the landing without removing the need for a cut); Fitness() adds
-  // kCutLock back per locked cut.
-  static constexpr double kCutLock = 1e7;
+  double Edge(uint32_t i, uint32_t j) const { return in_.StepEnergy(i, j); }
   double CutEnergy(uint32_t i, uint32_t j) const;
   double BestAddScore(uint32_t pose) const;
   uint32_t BestDirection(uint32_t k) const;
@@ -170,8 +161,6 @@ class Work {
   std::vector<Entry> log_;
   std::vector<uint32_t> touched_;
   bool fast_swaps_ = true;
-  std::vector<uint32_t> cut_next_;  // n (limited battery): cut_next_[i] = j when i -> j is a cut
-  std::vector<uint32_t> cut_set_;   // the i with cut_next_[i] set
   std::vector<uint32_t> pose_stamp_;
   uint32_t stamp_ = 0;  // viewpoints with a nonzero mask (for Load resets)
 };

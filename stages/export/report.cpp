@@ -68,6 +68,7 @@ std::string Num(double v) {
 struct Plot {
   double width = 760, height = 360, left = 70, right = 20, top = 30, bottom = 50;
   double x0 = 0, x1 = 1, y0 = 0, y1 = 1;
+  bool integer_x = false;  // x ticks at whole numbers only (a category axis: sortie 1, 2, ...)
   std::ostringstream body;
 
   double X(double x) const { return left + (x - x0) / (x1 - x0) * (width - left - right); }
@@ -99,6 +100,7 @@ struct Plot {
         << "\"/><line x1=\"" << left << "\" y1=\"" << top << "\" x2=\"" << left << "\" y2=\""
         << height - bottom << "\"/></g>\n<g font-size=\"11\" fill=\"#333\">\n";
       for (double t : Ticks(x0, x1, 8)) {
+        if (integer_x && std::fabs(t - std::round(t)) > 1e-9) continue;
         s << "<text x=\"" << X(t) << "\" y=\"" << height - bottom + 15
           << "\" text-anchor=\"middle\">" << Num(t) << "</text>\n";
       }
@@ -519,6 +521,7 @@ std::string SortiesChart(const SortiePlan& plan) {
   for (const auto& s : ss) hi = std::max(hi, s.energy_j);
   p.x0 = 0.5;
   p.x1 = ss.size() + 0.5;
+  p.integer_x = true;
   p.y0 = 0;
   p.y1 = std::max(1.0, hi * 1.1) / 3600.0;
   for (size_t k = 0; k < ss.size(); ++k) {
@@ -535,7 +538,8 @@ std::string SortiesChart(const SortiePlan& plan) {
            << Fixed(p.Y(b), 2) << "\" y2=\"" << Fixed(p.Y(b), 2)
            << "\" stroke=\"#c0392b\" stroke-width=\"1.5\" stroke-dasharray=\"6 4\"/>"
            << "<text x=\"" << p.width - p.right - 4 << "\" y=\"" << Fixed(p.Y(b) - 5, 2)
-           << "\" text-anchor=\"end\" font-size=\"11\" fill=\"#c0392b\">battery budget B = "
+           << "\" text-anchor=\"end\" font-size=\"11\" fill=\"#c0392b\" paint-order=\"stroke\" "
+           << "stroke=\"#fff\" stroke-width=\"3\">battery budget B = "
            << Num(b) << " Wh</text>\n";
   }
   return p.Svg("Energy per sortie", "sortie", "energy (Wh)");
@@ -824,7 +828,10 @@ std::string PlainSummary(const ExportContext& ctx, const SortiePlan& plan, const
   }
   facts.push_back({"Dataset", (mesh_name.empty() ? std::string("the mesh") : "<b>" + Esc(mesh_name) + "</b>") +
                                   ": " + area + ", " + parts + ", " + Thousands(s.num_faces()) +
-                                  " triangles" + (s.crs.empty() ? ", local coordinates" : ", " + Esc(s.crs)) + "."});
+                                  " triangles" +
+                                  (!s.crs.empty() ? ", " + Esc(s.crs)
+                                   : ctx.georeferenced ? ", local coordinates placed by geo_origin"
+                                                       : ", local coordinates") + "."});
   // Image quality.
   if (d_view > 0 && vp.camera.focal_mm > 0 && vp.camera.image_width > 0) {
     const double gsd_cm = 100.0 * d_view * vp.camera.sensor_width_mm /
@@ -850,7 +857,10 @@ std::string PlainSummary(const ExportContext& ctx, const SortiePlan& plan, const
   std::string drone = (profile.empty() ? std::string("drone") : "drone profile <b>" + Esc(profile) + "</b>") +
                       ": " + Num(battery_wh) + " Wh battery, " + Fixed(100 * reserve, 0) +
                       " % kept in reserve" +
-                      (plan.budget_j > 0 ? ", so " + Num(plan.budget_j / 3600.0) + " Wh per sortie" : std::string());
+                      (plan.budget_j <= 0 ? std::string()
+                       : std::fabs(plan.budget_j - battery_wh * 3600.0 * (1 - reserve)) <= 1e-6 * plan.budget_j
+                           ? ", so " + Num(plan.budget_j / 3600.0) + " Wh per sortie"
+                           : "; planned with " + Num(plan.budget_j / 3600.0) + " Wh per sortie");
   facts.push_back({"Flights", "<b>" + std::to_string(sorties) + (sorties == 1 ? " sortie" : " sorties") +
                                   "</b>, " + std::to_string(batteries_needed) +
                                   (batteries_needed == 1 ? " battery" : " batteries") + " (" + drone + ")."});

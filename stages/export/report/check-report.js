@@ -6,7 +6,7 @@
 // and `OK <report>` per report that passes; exit 1 when any failed. A report fails on: any console error or uncaught exception, a missing
 // section of the report, a 3D view that never gets ready, a blank WebGL canvas (pixel check of a
 // screenshot of the canvas), a click on a waypoint that shows no photos, layer toggles that leave
-// the canvas drawn. With --screenshots, writes summary.png and view3d.png into DIR.
+// the canvas drawn. With --screenshots, writes summary.png, view3d.png and sorties.png into DIR.
 'use strict';
 const { spawn } = require('child_process');
 const fs = require('fs');
@@ -224,6 +224,21 @@ async function checkPage(report) {
     if (doc.sortieBars !== state.stats.sorties) fail('sorties chart has ' + doc.sortieBars + ' bars for ' + state.stats.sorties + ' sorties');
   }
   if (doc.svgs < 5) fail('expected 5 plots (sorties, coverage map, views per sample, convergence, energy per leg), found ' + doc.svgs);
+  // The sections agree with each other and with the 3D data.
+  const data = await evaluate(`(() => { const d = JSON.parse(document.getElementById('viewtour-data').textContent);
+    const col = [...document.querySelectorAll('#sorties table th')].findIndex((e) => e.textContent === 'photos');
+    const rows = [...document.querySelectorAll('#sorties table tr')].slice(1);
+    const photosFact = [...document.querySelectorAll('#summary dl.facts dt')].find((e) => e.textContent === 'Photos');
+    return { faces: d.mesh.face_count, original: d.mesh.original_face_count, views: atob(d.mesh.views).length,
+             photos: d.photos.sequence.length, waypoints: d.waypoints.kind.length,
+             tablePhotos: col < 0 ? -1 : rows.reduce((s, r) => s + Number(r.children[col].textContent), 0),
+             factPhotos: photosFact ? Number(photosFact.nextElementSibling.textContent.replace(/[^0-9 ]/g, '').trim().split(' ')[0]) : -1 }; })()`);
+  if (data.faces > 35000 || data.faces > data.original || (data.original > 0 && data.faces === 0)) {
+    fail('the 3D view shows ' + data.faces + ' of ' + data.original + ' triangles (expected 1 to min(35000, all))');
+  }
+  if (data.views !== data.faces) fail('the mesh has ' + data.views + ' face colours for ' + data.faces + ' triangles');
+  if (data.tablePhotos !== data.photos) fail('the sorties table lists ' + data.tablePhotos + ' photos, the 3D view ' + data.photos);
+  if (data.factPhotos !== data.photos) fail('the summary says ' + data.factPhotos + ' photos, the 3D view has ' + data.photos);
   if (doc.detailsRows < 20) fail('the details table has ' + doc.detailsRows + ' rows');
   if (doc.detailsOpen) fail('the details section is open: raw figures should be folded');
 
@@ -241,6 +256,8 @@ async function checkPage(report) {
     if (shots) {
       const png = await screenshot('#view3d', 0.75);
       if (png) fs.writeFileSync(path.join(shots, 'view3d.png'), png);
+      const table = await screenshot('#sorties', 0.75);
+      if (table) fs.writeFileSync(path.join(shots, 'sorties.png'), table);
     }
     const canvasPng = await screenshot('#viewer-canvas canvas');
     if (!canvasPng) fail('the 3D canvas has no size');

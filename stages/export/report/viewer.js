@@ -87,7 +87,9 @@
     const meshBox = box.clone();  // the mesh alone, before the waypoints: what the view frames
     for (let i = 0; i < nwp; ++i) box.expandByPoint(P(i));
     if (box.isEmpty()) box.expandByPoint(new THREE.Vector3(0, 0, 0));
-    const frame = meshBox.isEmpty() ? box : meshBox;
+    // Frame everything, unless a far-off home would shrink the mesh: then the mesh alone.
+    const frame = meshBox.isEmpty() || box.getSize(new THREE.Vector3()).length() <
+      3 * meshBox.getSize(new THREE.Vector3()).length() ? box : meshBox;
     const diag = Math.max(1, box.getSize(new THREE.Vector3()).length());
     const view = Math.max(1, frame.getSize(new THREE.Vector3()).length());
     const centre = frame.getCenter(new THREE.Vector3());
@@ -185,7 +187,7 @@
     const width = container.clientWidth || 800, height = container.clientHeight || 600;
     const camera = new THREE.PerspectiveCamera(45, width / height, diag / 2000, diag * 20);
     camera.up.set(0, 0, 1);
-    camera.position.copy(centre).add(new THREE.Vector3(0.45, -0.7, 0.55).multiplyScalar(view * 0.95));
+    camera.position.copy(centre).add(new THREE.Vector3(0.45, -0.7, 0.55).multiplyScalar(view * 0.9));
     const renderer = new THREE.WebGLRenderer({ antialias: true });
     renderer.setPixelRatio(window.devicePixelRatio || 1);
     renderer.setSize(width, height);

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -787,6 +788,10 @@ TEST_F(ExportTest, ScenePlyCounts) {
   EXPECT_EQ(body, elements["vertex"] + elements["face"] + elements["edge"]);
 }
 
+// report.html's 3D view shows the tile's 40,946 triangles simplified to at most 35,000 (report.cpp
+// kMaxDisplayFaces), with one photo count per shown triangle and in-range indices.
+void ExpectDisplayMeshSimplified(const std::string& html, size_t faces);
+
 // The real Den Haag tile through the real surface stage, when it is built in this tree.
 TEST(ExportRealTile, DenHaagPlanLandsInDenHaag) {
   // The surface stage built beside this test, or the one named by VIEWTOUR_SURFACE_EXE.
@@ -823,6 +828,7 @@ TEST(ExportRealTile, DenHaagPlanLandsInDenHaag) {
   proj_destroy(op);
   proj_context_destroy(ctx);
   EXPECT_EQ(r.summary["counts"]["waypoints"], sc.expected_waypoints);
+  ExpectDisplayMeshSimplified(ReadText(root / "out" / "report.html"), sc.s.num_faces());
   fs::remove_all(root);
 }
 
@@ -1720,4 +1726,118 @@ TEST(CheapestPath, PrefersFewerEdgesOnTiesAndSkipsDroppedViewpoints) {
   EXPECT_EQ(g.dst[(*q)[0]], 2u);
   EXPECT_FALSE(CheapestPathEdges(g, 4, 0).has_value());
   EXPECT_TRUE(CheapestPathEdges(g, 1, 1)->empty());
+}
+
+// ---------------------------------------------------------------------------------------------
+// report.html with sorties (the browser checks are ctest report_browser*, docs/export.md)
+
+namespace {
+// The JSON the 3D view reads.
+json ReportData(const std::string& html) {
+  const std::string open = "<script type=\"application/json\" id=\"viewtour-data\">";
+  size_t a = html.find(open);
+  if (a == std::string::npos) return json();
+  a += open.size();
+  return json::parse(html.substr(a, html.find("</script>", a) - a));
+}
+size_t Count(const std::string& text, const std::string& what) {
+  size_t n = 0;
+  for (size_t p = text.find(what); p != std::string::npos; p = text.find(what, p + 1)) ++n;
+  return n;
+}
+}  // namespace
+
+TEST(ExportReport, SortiesApartInEverySection) {
+  fs::path root = fs::temp_directory_path() / ("viewtour_export_rsort_" + std::to_string(getpid()));
+  fs::remove_all(root);
+  SortieScene ss = MakeSortieScene(root / "in");
+  ExportOptions opt;
+  opt.formats = ParseFormats("report");
+  auto r = RunExport(opt, Inputs(ss.sc, root / "out"));
+  const std::string html = ReadText(root / "out" / "report.html");
+  // The plain summary comes first and names the sorties and both takeoff points.
+  const size_t summary = html.find("<section id=\"summary\">");
+  ASSERT_NE(summary, std::string::npos);
+  EXPECT_LT(summary, html.find("<section id=\"view3d\">"));
+  EXPECT_NE(html.find("<b>3 sorties</b>"), std::string::npos);
+  EXPECT_NE(html.find("<dt>Takeoff points</dt>"), std::string::npos);
+  EXPECT_NE(html.find("(sorties 1, 2)"), std::string::npos);
+  // Table rows and chart bars: one per sortie, in the sortie's colour.
+  const std::string sorties = html.substr(html.find("<section id=\"sorties\">"));
+  EXPECT_EQ(Count(sorties.substr(0, sorties.find("</table>")), "<span class=\"swatch\""), 3u);
+  EXPECT_EQ(Count(sorties.substr(0, sorties.find("</section>")), "class=\"sortie-bar\""), 3u);
+  for (size_t k = 0; k < 3; ++k) {
+    EXPECT_NE(sorties.find("background:" + SortieColourHex(k)), std::string::npos) << k;
+    EXPECT_NE(sorties.find("fill=\"" + SortieColourHex(k) + "\"><title>sortie " + std::to_string(k + 1)),
+              std::string::npos) << k;
+    // The photos column equals the sortie's photos.
+    EXPECT_EQ(r.summary["sorties"][k]["photos"].get<size_t>(), ss.photos[k]);
+  }
+  // The 3D data: every waypoint with its sortie, every photo, the two homes, the same colours.
+  json d = ReportData(html);
+  ASSERT_TRUE(d.is_object());
+  const auto& w = d["waypoints"];
+  ASSERT_EQ(w["kind"].size(), r.summary["counts"]["waypoints"].get<size_t>());
+  EXPECT_EQ(d["photos"]["sequence"].size(), r.summary["counts"]["photos"].get<size_t>());
+  EXPECT_EQ(w["photo_ptr"].back().get<size_t>(), d["photos"]["sequence"].size());
+  std::vector<size_t> photos(3, 0);
+  for (size_t i = 0; i < w["kind"].size(); ++i) {
+    const int k = w["sortie"][i].get<int>();
+    ASSERT_GE(k, 0);
+    ASSERT_LT(k, 3);
+    photos[k] += w["photo_ptr"][i + 1].get<size_t>() - w["photo_ptr"][i].get<size_t>();
+  }
+  EXPECT_EQ(photos, ss.photos);
+  ASSERT_EQ(d["homes"].size(), 2u);
+  EXPECT_EQ(d["homes"][1]["viewpoint"].get<uint32_t>(), ss.roof_home);
+  EXPECT_EQ(d["homes"][1]["sorties"], json::array({2}));
+  for (size_t k = 0; k < 3; ++k) EXPECT_EQ(d["sortie_colours"][k], SortieColourHex(k));
+  // The mesh as it is (small): every triangle, one photo count each.
+  EXPECT_EQ(d["mesh"]["face_count"].get<size_t>(), ss.sc.s.num_faces());
+  EXPECT_EQ(d["mesh"]["cell_m"].get<double>(), 0.0);
+  // The three.js bundle and the viewer are inline; nothing is loaded from elsewhere.
+  EXPECT_NE(html.find("var THREE="), std::string::npos);
+  EXPECT_NE(html.find("window.viewtour = api"), std::string::npos);
+  EXPECT_EQ(html.find("<script src"), std::string::npos);
+  fs::remove_all(root);
+}
+
+namespace {
+std::string FromBase64(const std::string& text) {
+  std::string out;
+  int bits = 0, value = 0;
+  for (char c : text) {
+    const char* table = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    const char* p = std::strchr(table, c);
+    if (c == '=' || !p || !*p) break;
+    value = (value << 6) | static_cast<int>(p - table);
+    bits += 6;
+    if (bits >= 8) { bits -= 8; out += static_cast<char>((value >> bits) & 0xff); }
+  }
+  return out;
+}
+}  // namespace
+
+void ExpectDisplayMeshSimplified(const std::string& html, size_t faces) {
+  json d = ReportData(html);
+  ASSERT_TRUE(d.is_object());
+  const json& m = d["mesh"];
+  EXPECT_EQ(m["original_face_count"].get<size_t>(), faces);
+  const size_t shown = m["face_count"].get<size_t>(), vertices = m["vertex_count"].get<size_t>();
+  EXPECT_GT(faces, 35000u);
+  EXPECT_LE(shown, 35000u);
+  EXPECT_GT(shown, faces / 2);  // simplified, not gutted
+  EXPECT_GT(m["cell_m"].get<double>(), 0.0);
+  EXPECT_EQ(FromBase64(m["views"]).size(), shown);
+  EXPECT_EQ(FromBase64(m["positions"]).size(), 6 * vertices);
+  const std::string idx = FromBase64(m["indices"]);
+  const int bytes = m["index_bits"].get<int>() / 8;
+  ASSERT_EQ(idx.size(), 3 * shown * bytes);
+  uint32_t top = 0;
+  for (size_t i = 0; i < 3 * shown; ++i) {
+    uint32_t v = 0;
+    std::memcpy(&v, idx.data() + i * bytes, bytes);  // little-endian
+    top = std::max(top, v);
+  }
+  EXPECT_LT(top, vertices);
 }

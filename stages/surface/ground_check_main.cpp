@@ -50,13 +50,14 @@ int main(int argc, char** argv) {
       if (label && !tag) missed_area += fa, missed_steep += n[2] < std::cos(40 * M_PI / 180) * 2 * fa;
       if (!label && tag) extra_area += fa;
     }
-    if (std::getenv("GROUND_CHECK_LIST")) {  // the missed labelled faces: centroid, height
+    if (std::getenv("GROUND_CHECK_LIST")) {  // faces where tags and labels differ: centroid, height
       for (size_t f = 0; f < nf; ++f) {
-        if (!d.face_ground[f] || gc.ground[f]) continue;
+        if (d.face_ground[f] == gc.ground[f]) continue;
         double c[3] = {0, 0, 0};
         for (int k = 0; k < 3; ++k)
           for (int a = 0; a < 3; ++a) c[a] += d.vertices[3 * d.faces[3 * f + k] + a] / 3;
-        std::printf("missed %zu at %.1f %.1f %.2f height %.2f\n", f, c[0], c[1], c[2], gc.height[f]);
+        std::printf("%s %zu at %.1f %.1f %.2f height %.2f\n", d.face_ground[f] ? "missed" : "extra", f,
+                    c[0], c[1], c[2], gc.height[f]);
       }
     }
     std::printf("faces %zu labelled %llu tagged %llu agree %.4f agree_area %.4f precision %.4f "

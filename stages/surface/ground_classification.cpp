@@ -249,6 +249,21 @@ GroundClassResult ClassifyGround(const std::vector<double>& vertices,
       }
     }
   }
+  // 5. No terrain: when the tagged faces cover less than min_cover of the area the mesh covers
+  //    in plan, they are not a terrain but a few low upward faces of buildings standing on
+  //    nothing (a floor wound up, a step, a jittered sliver): nothing is tagged.
+  double tagged_plan = 0;
+  for (size_t f = 0; f < nf; ++f) {
+    if (!res.ground[f]) continue;
+    const double *a = vertex(f, 0), *b = vertex(f, 1), *c = vertex(f, 2);
+    tagged_plan += 0.5 * std::abs((b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1]));
+  }
+  res.plan_share = res.cells > 0 ? tagged_plan / (double(res.cells) * cell * cell) : 0;
+  if (res.plan_share < opt.min_cover) {
+    std::fill(res.ground.begin(), res.ground.end(), 0);
+    res.grown = 0;
+    res.rejected = true;
+  }
   for (uint8_t g : res.ground) res.tagged += g;
   return res;
 }

@@ -16,6 +16,7 @@ struct GroundClassOptions {
   double height_tol_m = 0.5;     // dh0: a face point within this of the terrain is on it
   double max_height_m = 2.5;     // dh_max: cap of the progressive thresholds
   double max_face_slope_deg = 40;  // ground faces are at most this steep
+  double min_cover = 0.05;       // tags covering less of the mesh's plan area are dropped
 };
 
 struct GroundClassResult {
@@ -25,6 +26,8 @@ struct GroundClassResult {
   double cell_m = 0;             // the cell size used
   uint64_t cells = 0;            // grid cells with surface in them
   uint64_t ground_cells = 0;     // of those, cells the filter kept as terrain
+  double plan_share = 0;         // plan area of the tagged faces / plan area of the cells
+  bool rejected = false;         // plan_share < min_cover: no terrain, nothing tagged
   // Per face (diagnostics, ground-check): the mean height of its lattice points above the
   // terrain used by the face test; NaN for faces that do not face up.
   std::vector<float> height;

@@ -87,6 +87,14 @@ TEST(GroundClassification, SingleBuildingsWithoutTerrainGetNoGround) {
     // Without a floor (walls and roof only, as reconstructions and many LoD2 OBJs are).
     f.erase(f.begin(), f.begin() + 6);
     EXPECT_EQ(ClassifyGround(v, f).tagged, 0u) << "floorless box " << height << " m high";
+    // A step at the base (1 x 1 m, facing up, 2 cm high): low and upward, but no terrain.
+    const uint32_t b = static_cast<uint32_t>(v.size() / 3);
+    v.insert(v.end(), {-1, 3, 0.02, 0, 3, 0.02, 0, 4, 0.02, -1, 4, 0.02});
+    f.insert(f.end(), {b, b + 1, b + 2, b, b + 2, b + 3});
+    GroundClassResult r = ClassifyGround(v, f);
+    EXPECT_TRUE(r.rejected) << "box " << height << " m high with a step";
+    EXPECT_EQ(r.tagged, 0u);
+    EXPECT_GT(r.plan_share, 0.005);
   }
 }
 

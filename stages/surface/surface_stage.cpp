@@ -194,10 +194,13 @@ SurfaceData RunSurface(const SurfaceOptions& opt, const std::string& mesh_path) 
       double gs = std::chrono::duration<double>(std::chrono::steady_clock::now() - g0).count();
       out.stats["ground_seconds"] = RecordedSeconds(gs);
       out.stats["ground_faces_grown"] = static_cast<double>(gc.grown);
+      out.stats["ground_plan_share"] = gc.plan_share;
       spdlog::info("ground faces: {} of {} (geometric, {} of them by their patch; {} labelled; "
-                   "{} of {} cells of {:.2f} m on the terrain) in {:.2f} s",
+                   "{} of {} cells of {:.2f} m on the terrain; tags cover {:.1f}% of the plan{}) "
+                   "in {:.2f} s",
                    gc.tagged, mesh.num_faces(), gc.grown, labelled, gc.ground_cells, gc.cells,
-                   gc.cell_m, gs);
+                   gc.cell_m, 100 * gc.plan_share,
+                   gc.rejected ? ", under 5%: no terrain, none kept" : "", gs);
     } else {
       out.stats["ground_faces_geometric"] = 0;
       spdlog::info("ground faces: {} of {} (labels)", labelled, mesh.num_faces());

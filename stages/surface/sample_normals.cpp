@@ -27,8 +27,7 @@ SampleNormalsResult SmoothSampleNormals(const std::vector<double>& vertices,
                                         const std::vector<uint32_t>& faces,
                                         const std::vector<float>& face_normal,
                                         const std::vector<double>& points,
-                                        const std::vector<uint32_t>& sample_face, double radius,
-                                        double min_nz) {
+                                        const std::vector<uint32_t>& sample_face, double radius) {
   SampleNormalsResult res;
   const size_t m = sample_face.size();
   res.normals.resize(3 * m);
@@ -72,12 +71,11 @@ SampleNormalsResult SmoothSampleNormals(const std::vector<double>& vertices,
         for (size_t i = 0; i < near.size(); ++i) {
           if (weight[i] <= 0) continue;
           Eigen::Vector3d n = fnormal(near[i]);
-          if (n.z() >= min_nz && n.dot(ref) >= cos_limit) sum += weight[i] * n;
+          if (n.dot(ref) >= cos_limit) sum += weight[i] * n;
         }
         if (sum.norm() < 1e-12) break;  // (only a degenerate neighbourhood: keep the last)
         ref = sum.normalized();
       }
-      if (ref.z() < min_nz) ref = own;  // (a mean tipped over the cutoff: the face's own)
       double angle = std::acos(std::clamp(ref.dot(own.normalized()), -1.0, 1.0));
       change[s] = angle;
       if (angle < kKeepRad) continue;

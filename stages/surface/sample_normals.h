@@ -20,14 +20,12 @@ struct SampleNormalsResult {
 // (m). radius <= 0 returns the face normals. Faces count when their nearest point lies within
 // `radius` of the sample and their normal is within 45 degrees of the sample's face normal
 // (first pass) and then within 25 degrees of the first pass's mean (second pass); weight =
-// min(face area, pi radius^2). Faces with n_z < min_nz (the downward cutoff: surfaces that carry
-// no samples) take no part, and a mean below min_nz falls back to the face normal. The same
-// result for any thread count.
+// min(face area, pi radius^2). The same result for any thread count. (The stage then drops
+// samples whose normal points down, SPEC §2.1, on this normal.)
 SampleNormalsResult SmoothSampleNormals(const std::vector<double>& vertices,
                                         const std::vector<uint32_t>& faces,
                                         const std::vector<float>& face_normal,
                                         const std::vector<double>& points,
-                                        const std::vector<uint32_t>& sample_face, double radius,
-                                        double min_nz = -1);
+                                        const std::vector<uint32_t>& sample_face, double radius);
 
 }  // namespace viewtour

@@ -315,17 +315,24 @@ SurfaceData RunSurface(const SurfaceOptions& opt, const std::string& mesh_path) 
   {
     auto n0 = std::chrono::steady_clock::now();
     SampleNormalsResult sn = SmoothSampleNormals(mesh.vertices, mesh.faces, face_normal,
-                                                 samples.points, samples.face, normal_radius_m,
-                                                 down_limit);
+                                                 samples.points, samples.face, normal_radius_m);
     sample_normal = std::move(sn.normals);
+    // SPEC §2.1's downward rule on the final normal: a sample on a jittered sliver of a floor
+    // has the floor's normal now, and goes like the floor's own samples would.
+    std::vector<uint8_t> down(samples.face.size(), 0);
+    size_t downward_samples = 0;
+    for (size_t s = 0; s < samples.face.size(); ++s)
+      if (sample_normal[3 * s + 2] < down_limit) down[s] = 1, ++downward_samples;
+    if (downward_samples > 0) drop_marked(down);
+    out.stats["normals_downward_dropped"] = static_cast<double>(downward_samples);
     double ns = std::chrono::duration<double>(std::chrono::steady_clock::now() - n0).count();
     out.stats["normal_radius_m"] = normal_radius_m;
     out.stats["normals_changed"] = static_cast<double>(sn.changed);
     out.stats["normals_mean_change_deg"] = sn.mean_change_deg;
     out.stats["normals_seconds"] = RecordedSeconds(ns);
-    spdlog::info("sample normals over {} m: {} of {} moved by more than 1 deg (mean {:.2f} deg) "
-                 "in {:.2f} s", normal_radius_m, sn.changed, samples.face.size(),
-                 sn.mean_change_deg, ns);
+    spdlog::info("sample normals over {} m: {} of {} moved by more than 1 deg (mean {:.2f} deg), "
+                 "{} pointing down dropped, in {:.2f} s", normal_radius_m, sn.changed,
+                 samples.face.size() + downward_samples, sn.mean_change_deg, downward_samples, ns);
   }
   const size_t m = samples.face.size();
   out.stats["sampled_area_m2"] = samples.area_m2;

@@ -884,13 +884,26 @@ std::string PlainSummary(const ExportContext& ctx, const SortiePlan& plan, const
     const auto& vis = *ctx.visibility;
     const uint32_t kappa = static_cast<uint32_t>(vis.min_views);
     const size_t m = ctx.photo_views.size();
-    size_t enough = 0, none = 0, few = 0, missed = 0;
+    // Poses of the viewpoints the graph kept, per sample: a sample seen by κ candidate poses
+    // but fewer kept ones is excluded by optimize (SPEC 2.5), not missed by the plan.
+    std::vector<uint32_t> kept_views;
+    if (ctx.graph && std::find(ctx.graph->kept.begin(), ctx.graph->kept.end(), 0) != ctx.graph->kept.end()) {
+      kept_views.assign(m, 0);
+      const size_t dirs = ctx.viewpoints->num_directions();
+      for (size_t k = 0; k < ctx.graph->kept.size(); ++k) {
+        if (!ctx.graph->kept[k]) continue;
+        for (size_t pose = k * dirs; pose < (k + 1) * dirs && pose + 1 < vis.pose_ptr.size(); ++pose) {
+          for (uint64_t e = vis.pose_ptr[pose]; e < vis.pose_ptr[pose + 1]; ++e) kept_views[vis.sample[e]]++;
+        }
+      }
+    }
+    size_t enough = 0, none = 0, few = 0, missed = 0, dropped = 0;
     for (size_t l = 0; l < m; ++l) {
       if (ctx.photo_views[l] >= kappa) ++enough;
       if (!vis.constrained[l]) {
         if (vis.view_count[l] == 0) ++none; else ++few;
       } else if (ctx.photo_views[l] < kappa) {
-        ++missed;
+        if (!kept_views.empty() && kept_views[l] < kappa) ++dropped; else ++missed;
       }
     }
     const double md = std::max<size_t>(1, m);
@@ -904,6 +917,10 @@ std::string PlainSummary(const ExportContext& ctx, const SortiePlan& plan, const
               "mesh), " + Thousands(few) + " seen from fewer than κ candidate poses (too hidden or "
               "too oblique for " + std::to_string(kappa) + " photos); they are left out of the "
               "multi-view requirement.";
+    }
+    if (dropped > 0) {
+      text += " " + Thousands(dropped) + " more fall below κ candidate poses because the graph "
+              "dropped viewpoints (unreachable), so the plan leaves them out too.";
     }
     if (missed > 0) {
       text += " " + Thousands(missed) + " observable samples get fewer than κ photos.";

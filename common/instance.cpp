@@ -209,10 +209,15 @@ double Instance::LegsEnergy(uint32_t first, uint32_t last, uint32_t* home) const
   return best;
 }
 
-std::vector<double> CheapestDistances(const std::vector<uint64_t>& ptr, const std::vector<uint32_t>& nbr,
-                                      const std::vector<double>& energy, uint32_t root) {
+namespace {
+// Dijkstra by energy from `root` over CSR (ptr, nbr, energy); stops once `target` is settled
+// (UINT32_MAX: never). prev (optional) gets each node's predecessor, the lower index on ties.
+std::vector<double> Dijkstra(const std::vector<uint64_t>& ptr, const std::vector<uint32_t>& nbr,
+                             const std::vector<double>& energy, uint32_t root, uint32_t target,
+                             std::vector<uint32_t>* prev) {
   const size_t n = ptr.size() - 1;
   std::vector<double> dist(n, std::numeric_limits<double>::infinity());
+  if (prev) prev->assign(n, UINT32_MAX);
   if (root >= n) return dist;
   using Item = std::pair<double, uint32_t>;
   std::priority_queue<Item, std::vector<Item>, std::greater<Item>> queue;
@@ -222,15 +227,26 @@ std::vector<double> CheapestDistances(const std::vector<uint64_t>& ptr, const st
     auto [d, k] = queue.top();
     queue.pop();
     if (d > dist[k]) continue;
+    if (k == target) break;
     for (uint64_t e = ptr[k]; e < ptr[k + 1]; ++e) {
-      double nd = d + energy[e];
-      if (nd < dist[nbr[e]]) {
-        dist[nbr[e]] = nd;
-        queue.push({nd, nbr[e]});
+      const uint32_t j = nbr[e];
+      const double nd = d + energy[e];
+      if (nd < dist[j]) {
+        dist[j] = nd;
+        if (prev) (*prev)[j] = k;
+        queue.push({nd, j});
+      } else if (prev && nd == dist[j] && k < (*prev)[j]) {
+        (*prev)[j] = k;
       }
     }
   }
   return dist;
+}
+}  // namespace
+
+std::vector<double> CheapestDistances(const std::vector<uint64_t>& ptr, const std::vector<uint32_t>& nbr,
+                                      const std::vector<double>& energy, uint32_t root) {
+  return Dijkstra(ptr, nbr, energy, root, UINT32_MAX, nullptr);
 }
 
 std::vector<uint32_t> CheapestPath(const std::vector<uint64_t>& ptr, const std::vector<uint32_t>& dst,
@@ -238,29 +254,8 @@ std::vector<uint32_t> CheapestPath(const std::vector<uint64_t>& ptr, const std::
   const size_t n = ptr.size() - 1;
   if (from >= n || to >= n) return {};
   if (from == to) return {from};
-  std::vector<double> dist(n, std::numeric_limits<double>::infinity());
-  std::vector<uint32_t> prev(n, UINT32_MAX);
-  using Item = std::pair<double, uint32_t>;
-  std::priority_queue<Item, std::vector<Item>, std::greater<Item>> queue;
-  dist[from] = 0;
-  queue.push({0.0, from});
-  while (!queue.empty()) {
-    auto [d, k] = queue.top();
-    queue.pop();
-    if (d > dist[k]) continue;
-    if (k == to) break;
-    for (uint64_t e = ptr[k]; e < ptr[k + 1]; ++e) {
-      uint32_t j = dst[e];
-      double nd = d + energy[e];
-      // Ties: the lower predecessor index, so the path does not depend on the queue's order.
-      if (nd < dist[j] || (nd == dist[j] && k < prev[j])) {
-        bool push = nd < dist[j];
-        dist[j] = nd;
-        prev[j] = k;
-        if (push) queue.push({nd, j});
-      }
-    }
-  }
+  std::vector<uint32_t> prev;
+  std::vector<double> dist = Dijkstra(ptr, dst, energy, from, to, &prev);
   if (!std::isfinite(dist[to])) return {};
   std::vector<uint32_t> path{to};
   while (path.back() != from) path.push_back(prev[path.back()]);

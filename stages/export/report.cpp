@@ -1094,7 +1094,8 @@ void WriteReportHtml(const ExportContext& ctx, const std::string& path) {
       << (mesh.cell_m > 0 ? std::string(mesh.ground_only ? " (the ground" : " (the mesh") +
                                 " simplified on a " + Fixed(mesh.cell_m, 1) + " m grid for display)"
                           : std::string())
-      << ", coloured by photos per sample (red 0, yellow κ, green ≥ 2κ, grey: no samples).</p>\n"
+      << (ctx.visibility ? ", coloured by photos per sample (red 0, yellow κ, green ≥ 2κ, grey: no samples).</p>\n"
+                         : ", grey (no visibility.h5: photos per sample unknown).</p>\n")
       << "<div class=\"viewer\"><div id=\"viewer-canvas\"></div>\n<div class=\"viewer-side\">\n"
       << "<fieldset id=\"layers\"><legend>Layers</legend>\n";
   // Frusta of every photo clutter a city-scale view: off by default above kFrustaShown photos

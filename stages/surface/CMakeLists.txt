@@ -1,13 +1,16 @@
-# Stage surface (SPEC §2.1): viewtour-surface and its library. CGAL stays in
+# Stage surface (SPEC §2.1): viewtour-surface and its library (tinyxml2 + zlib: CityGML). CGAL stays in
 # polygon_triangulation.cpp, mesh_cleaning.cpp and poisson_sampling.cpp; Embree in
 # enclosed_samples.cpp.
 find_package(CGAL REQUIRED)
 find_package(assimp REQUIRED)
+find_package(tinyxml2 CONFIG REQUIRED)
+find_package(ZLIB REQUIRED)
 
 file(GLOB lib_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 list(FILTER lib_sources EXCLUDE REGEX "(_test|main)\\.cpp$")
 add_library(viewtour_surface_lib STATIC ${lib_sources})
-target_link_libraries(viewtour_surface_lib PUBLIC viewtour_common PRIVATE CGAL::CGAL assimp::assimp embree TBB::tbb)
+target_link_libraries(viewtour_surface_lib PUBLIC viewtour_common PRIVATE CGAL::CGAL assimp::assimp embree TBB::tbb
+                      tinyxml2::tinyxml2 ZLIB::ZLIB)
 
 add_executable(viewtour-surface main.cpp)
 target_link_libraries(viewtour-surface PRIVATE viewtour_surface_lib)

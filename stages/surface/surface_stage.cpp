@@ -9,6 +9,7 @@
 
 #include "common/error.h"
 #include "common/log.h"
+#include "common/mesh_files.h"
 #include "stages/surface/enclosed_samples.h"
 #include "stages/surface/mesh_cleaning.h"
 #include "stages/surface/mesh_readers.h"
@@ -75,12 +76,14 @@ StageInfo SurfaceStageInfo() {
 }
 
 void DeclareSurfaceOptions(Options& o) {
-  o.AddInput("mesh", "input mesh: OBJ, PLY, STL, OFF, glTF/GLB, FBX, COLLADA or CityJSON");
+  o.AddInput("mesh", "input mesh: OBJ, PLY, STL, OFF, glTF/GLB, FBX, COLLADA, CityJSON or "
+                     "CityGML; or a folder, a glob, or a comma-separated list (one scene)");
   o.AddOutput("output surface.h5");
   o.AddDouble("sample_spacing", 1.0, 0.01, 1000,
               "Poisson-disk spacing in metres: no two samples closer than this");
   o.AddString("up_axis", "auto", {"auto", "z", "y"},
-              "source up axis; auto = what the format declares, else a geometric guess");
+              "source up axis; auto = what the format declares, else a geometric guess "
+              "(refused with exit 2 when the geometry is ambiguous)");
   o.AddDouble("scale", 1.0, 1e-6, 1e6, "scale factor after the file's own units");
   o.AddString("crs", "", {}, "CRS of the source coordinates (e.g. EPSG:28992); '' = the file's");
   o.AddJson("lod", "highest",
@@ -126,7 +129,8 @@ SurfaceOptions SurfaceOptionsFrom(const Options& o) {
 
 SurfaceData RunSurface(const SurfaceOptions& opt, const std::string& mesh_path) {
   auto t0 = std::chrono::steady_clock::now();
-  MeshSoup mesh = ReadMesh(mesh_path, opt.lod);
+  const std::vector<std::string> files = ExpandMeshSpec(mesh_path);
+  MeshSoup mesh = ReadMeshes(files, opt.lod, !opt.crs.empty(), opt.up_axis != "auto");
   SurfaceData out;
   out.stats = mesh.stats;
   out.stats["faces_read"] = static_cast<double>(mesh.num_faces());
@@ -137,13 +141,26 @@ SurfaceData RunSurface(const SurfaceOptions& opt, const std::string& mesh_path) 
   std::string how = "declared by the format";
   if (opt.up_axis == "z") up = UpAxis::kZ, how = "up_axis option";
   else if (opt.up_axis == "y") up = UpAxis::kY, how = "up_axis option";
-  else if (up == UpAxis::kUnknown) up = GuessUpAxis(mesh), how = "guessed from the geometry";
+  else if (up == UpAxis::kUnknown) {
+    UpAxisGuess g = GuessUpAxis(mesh);
+    if (g.axis == UpAxis::kUnknown) {
+      throw UsageError(mesh_path + ": cannot tell the up axis from the geometry (" + g.evidence +
+                       "); set --up_axis z or y");
+    }
+    if (g.axis == UpAxis::kX) {
+      throw UsageError(mesh_path + ": the geometry says the source X axis points up (" +
+                       g.evidence + "); up_axis takes z or y: rotate the file, or set --up_axis "
+                       "to override the guess");
+    }
+    up = g.axis, how = "guessed from the geometry: " + g.evidence;
+  }
   spdlog::info("{}: {} {} vertices, {} faces; up axis {} ({})", mesh_path, mesh.format,
                mesh.num_vertices(), mesh.num_faces(), AxisName(up), how);
   ToZUp(up, &mesh.vertices);
   out.stats["source_up_axis"] = up == UpAxis::kX ? 0 : up == UpAxis::kY ? 1 : 2;
   if (opt.scale != 1.0)
     for (double& x : mesh.vertices) x *= opt.scale;
+  out.stats["frame_warnings"] = WarnAboutFrame(mesh_path, mesh);
 
   out.crs = NormalizeCrs(opt.crs.empty() ? mesh.crs : opt.crs);
 
@@ -305,7 +322,8 @@ void RunSurfaceStage(const Options& options) {
   ArtifactHeader header;
   header.producer = Producer(SurfaceStageInfo());
   header.params = options.OutputParams();
-  header.inputs = nlohmann::json::array({InputEntry("mesh", mesh_path)});
+  header.inputs = nlohmann::json::array();
+  for (const std::string& f : ExpandMeshSpec(mesh_path)) header.inputs.push_back(InputEntry("mesh", f));
   WriteSurface(output, header, data);
   spdlog::info("wrote {} ({} vertices, {} faces, {} samples)", output, data.num_vertices(),
                data.num_faces(), data.num_samples());

@@ -202,14 +202,14 @@ TEST(UpAxis, GuessFindsYUpPitchedRoofs) {
                 0, 4, 8, 10, 4, 8};
   z.faces = {0, 1, 5, 0, 5, 4, 2, 3, 7, 2, 7, 6, 4, 5, 9, 4, 9, 8, 6, 7, 8, 6, 8, 9,
              1, 2, 6, 1, 6, 9, 1, 9, 5, 3, 0, 4, 3, 4, 8, 3, 8, 7};
-  EXPECT_EQ(GuessUpAxis(z), UpAxis::kZ);
+  EXPECT_EQ(GuessUpAxis(z).axis, UpAxis::kZ);
   MeshSoup y = z;
   for (size_t i = 0; i < y.vertices.size(); i += 3) {
     double yy = y.vertices[i + 1], zz = y.vertices[i + 2];
     y.vertices[i + 1] = zz;
     y.vertices[i + 2] = -yy;
   }
-  EXPECT_EQ(GuessUpAxis(y), UpAxis::kY);
+  EXPECT_EQ(GuessUpAxis(y).axis, UpAxis::kY);
 }
 
 TEST(Stage, ClosedBoxHasUnitOutwardNormalsAndNoDownwardSamples) {
@@ -218,7 +218,9 @@ TEST(Stage, ClosedBoxHasUnitOutwardNormalsAndNoDownwardSamples) {
   testing::Box(4, 3, 2, &v, &f);
   std::string path = TempFile("box.obj", "");
   testing::WriteObj(path, v, f);
-  SurfaceData d = RunOn(path, 0.2);
+  SurfaceOptions zup;
+  zup.up_axis = "z";  // a closed box says nothing about its up axis (the guess refuses)
+  SurfaceData d = RunOn(path, 0.2, zup);
   ASSERT_GT(d.num_samples(), 300u);
   const double centre[3] = {2, 1.5, 1};
   for (size_t s = 0; s < d.num_samples(); ++s) {
@@ -233,7 +235,7 @@ TEST(Stage, ClosedBoxHasUnitOutwardNormalsAndNoDownwardSamples) {
   // The same box wound inside out comes out the same way round.
   for (size_t k = 0; k < f.size(); k += 3) std::swap(f[k + 1], f[k + 2]);
   testing::WriteObj(path, v, f);
-  SurfaceData inv = RunOn(path, 0.2);
+  SurfaceData inv = RunOn(path, 0.2, zup);
   for (size_t s = 0; s < inv.num_samples(); ++s) {
     double dot = 0;
     for (int a = 0; a < 3; ++a) dot += (inv.points[3 * s + a] - centre[a]) * inv.normals[3 * s + a];
@@ -290,7 +292,9 @@ TEST(Stage, PlyStlAndOffAreRead) {
   for (const auto& [name, text] : {std::pair<std::string, std::string>{"box.ply", ply.str()},
                                    {"box.stl", stl.str()}, {"box.off", off.str()}}) {
     SCOPED_TRACE(name);
-    SurfaceData d = RunOn(TempFile(name, text), 0.5);
+    SurfaceOptions zup;
+    zup.up_axis = "z";  // closed boxes: the guess refuses
+    SurfaceData d = RunOn(TempFile(name, text), 0.5, zup);
     EXPECT_EQ(d.num_faces(), 12u);
     EXPECT_EQ(d.num_vertices(), 8u);
     EXPECT_EQ(d.stats.at("closed_components"), 1);

@@ -8,6 +8,8 @@
 #include <fstream>
 
 #include "common/error.h"
+#include "common/hash.h"
+#include "common/mesh_files.h"
 #include "tools/runner/process.h"
 
 namespace fs = std::filesystem;
@@ -90,7 +92,11 @@ StageState Engine::State(const Dataset& d, const std::string& stage) {
   s.key_known = true;
   for (const auto& in : inv.inputs) {
     if (in.producer.empty()) {
-      inputs[in.role] = memo_.Hash(d.mesh);
+      // Every file's bytes, in order (one file: its own hash, as before multi-file meshes).
+      std::vector<std::string> files = ExpandMeshSpec(d.mesh);
+      std::string all;
+      for (const std::string& f : files) all += memo_.Hash(f) + "\n";
+      inputs[in.role] = files.size() == 1 ? all.substr(0, all.size() - 1) : Sha256Hex(all);
       continue;
     }
     StageState up = State(d, in.producer);

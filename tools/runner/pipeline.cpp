@@ -9,6 +9,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include "common/error.h"
+#include "common/mesh_files.h"
 
 namespace fs = std::filesystem;
 
@@ -190,6 +191,40 @@ std::string Absolute(const std::string& base, const std::string& p) {
   return path.lexically_normal().string();
 }
 
+// `mesh:` is a file, a folder, a glob, a comma-separated list of those, or a YAML list of
+// them (common/mesh_files.h); each item is made absolute against the pipeline's folder.
+template <class Parser>
+std::string MeshSpec(const Parser& parser, const std::string& base, const YAML::Node& node,
+                     const std::string& key_path) {
+  std::vector<std::string> items;
+  if (node.IsSequence()) {
+    for (size_t i = 0; i < node.size(); ++i)
+      items.push_back(parser.String(node[i], key_path + "[" + std::to_string(i) + "]"));
+    if (items.empty()) parser.Fail(node, key_path, "an empty list, expected mesh files");
+  } else {
+    std::string s = parser.String(node, key_path);
+    std::error_code ec;
+    if (s.find(',') == std::string::npos || fs::exists(Absolute(base, s), ec)) {
+      items.push_back(s);
+    } else {
+      size_t start = 0;
+      while (start <= s.size()) {
+        size_t comma = std::min(s.find(',', start), s.size());
+        std::string item = s.substr(start, comma - start);
+        item.erase(0, item.find_first_not_of(" \t"));
+        item.erase(item.find_last_not_of(" \t") + 1);
+        if (!item.empty()) items.push_back(item);
+        start = comma + 1;
+      }
+    }
+  }
+  for (std::string& i : items) {
+    if (i.empty()) parser.Fail(node, key_path, "an empty file name, expected a mesh file");
+    i = Absolute(base, i);
+  }
+  return JoinMeshSpec(items);
+}
+
 void ApplySet(Pipeline& p, const std::string& set) {
   auto eq = set.find('=');
   if (eq == std::string::npos || eq == 0) {
@@ -318,7 +353,7 @@ Pipeline LoadPipeline(const std::string& path, const std::vector<std::string>& s
         for (const auto& e : dn) {
           std::string ek = e.first.Scalar(), ep = dp + "." + ek;
           if (ek == "name") d.name = parser.String(e.second, ep);
-          else if (ek == "mesh") d.mesh = Absolute(p.base_dir, parser.String(e.second, ep));
+          else if (ek == "mesh") d.mesh = MeshSpec(parser, p.base_dir, e.second, ep);
           else if (ek == "camera") d.camera = parser.Block(e.second, ep);
           else if (IsStage(ek)) d.stage[ek] = parser.Block(e.second, ep);
           else {

@@ -32,7 +32,7 @@ using OptionBlock = std::map<std::string, SourcedValue>;  // option name -> valu
 
 struct Dataset {
   std::string name;
-  std::string mesh;  // absolute path
+  std::string mesh;  // absolute path(s): a file, folder or glob, or a comma-separated list (common/mesh_files.h)
   std::string where;
   OptionBlock camera;                       // per-dataset camera overrides
   std::map<std::string, OptionBlock> stage; // per-dataset stage overrides

@@ -10,6 +10,7 @@
 #include <unistd.h>
 
 #include "common/error.h"
+#include "common/mesh_files.h"
 #include "tools/runner/cache.h"
 #include "tools/runner/process.h"
 
@@ -315,9 +316,17 @@ std::vector<std::string> Validate(const Pipeline& p, Catalog& catalog,
   for (const auto& d : p.datasets) {
     check_camera(d.camera);
     std::error_code ec;
-    if (check_meshes && !fs::is_regular_file(d.mesh, ec)) {
-      errors.push_back(d.where + ": datasets: " + d.name + ": mesh " + d.mesh +
-                       " does not exist, expected a mesh file");
+    if (check_meshes) {
+      try {
+        for (const std::string& f : ExpandMeshSpec(d.mesh)) {
+          if (!fs::is_regular_file(f, ec)) {
+            errors.push_back(d.where + ": datasets: " + d.name + ": mesh " + f +
+                             " does not exist, expected a mesh file");
+          }
+        }
+      } catch (const InputError& e) {
+        errors.push_back(d.where + ": datasets: " + d.name + ": mesh " + e.what());
+      }
     }
     for (const auto* desc : descs) Resolve(p, d, *desc, stages, &errors);
   }

@@ -60,15 +60,20 @@ size_t WeldVertices(const std::vector<double>& v, double tol, std::vector<uint32
   };
   std::unordered_multimap<uint64_t, uint32_t> grid;
   grid.reserve(n);
-  const double tol2 = tol * tol;
+  // Pairs exactly tol apart (mm-rounded coordinates at the default 1 mm) merge whatever the
+  // rounding of the re-centring subtraction: the test allows 1e-6 relative slack, and each
+  // vertex takes the lowest-index match over all 27 cells, so the result does not depend on
+  // the frame the coordinates were given in (issue 14: UTM and local copies weld alike).
+  const double cell = tol * (1 + 1e-6);
+  const double tol2 = cell * cell;
   for (size_t i = 0; i < n; ++i) {
     const double* p = &v[3 * i];
     int64_t c[3];
-    for (int a = 0; a < 3; ++a) c[a] = static_cast<int64_t>(std::floor(p[a] / tol));
+    for (int a = 0; a < 3; ++a) c[a] = static_cast<int64_t>(std::floor(p[a] / cell));
     int64_t best = -1;
-    for (int dx = -1; dx <= 1 && best < 0; ++dx)
-      for (int dy = -1; dy <= 1 && best < 0; ++dy)
-        for (int dz = -1; dz <= 1 && best < 0; ++dz) {
+    for (int dx = -1; dx <= 1; ++dx)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dz = -1; dz <= 1; ++dz) {
           auto range = grid.equal_range(cell_key(c[0] + dx, c[1] + dy, c[2] + dz));
           for (auto it = range.first; it != range.second; ++it) {
             const double* q = &v[3 * it->second];

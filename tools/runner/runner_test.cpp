@@ -411,6 +411,36 @@ TEST_F(RunnerTest, SlurmScriptWritesOneJobPerStaleStageWithAfterokDependencies) 
   EXPECT_NE(surface.find("--stage surface --force surface --threads"), std::string::npos) << surface;
 }
 
+// Issue 14: `mesh:` as a folder, a glob or a list; the cache key covers every file's bytes.
+TEST_F(RunnerTest, MeshFoldersGlobsAndListsAreOneDatasetKeyedByEveryFile) {
+  Write(dir_ / "tiles" / "t1.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
+  Write(dir_ / "tiles" / "t2.obj", "v 5 0 0\nv 6 0 0\nv 5 1 0\nf 1 2 3\n");
+  Write(dir_ / "tiles" / "SOURCE.txt", "not a mesh\n");
+  WritePipeline("  - {name: folder, mesh: tiles}\n  - {name: glob, mesh: \"tiles/t*.obj\"}\n"
+                "  - {name: list, mesh: [tiles/t1.obj, tiles/t2.obj]}\n"
+                "  - {name: one, mesh: tiles/t1.obj}\n");
+  Result r = Viewtour("run");
+  ASSERT_EQ(r.rc, 0) << r.out;
+  EXPECT_EQ(r.word["folder/surface"], "ran") << r.out;
+  // The same two files in the same order are one cache entry, whichever way they are named.
+  EXPECT_EQ(r.word["glob/surface"], "skipped") << r.out;
+  EXPECT_EQ(r.word["list/surface"], "skipped") << r.out;
+  EXPECT_NE(r.out.find("cached result reused"), std::string::npos) << r.out;
+  EXPECT_EQ(Entries("surface").size(), 2u);  // the pair, and t1 alone
+  // New bytes in the second file rerun every dataset that reads it, and only those.
+  Write(dir_ / "tiles" / "t2.obj", "v 5 0 0\nv 7 0 0\nv 5 1 0\nf 1 2 3\n");
+  Result again = Viewtour("run");
+  ASSERT_EQ(again.rc, 0) << again.out;
+  EXPECT_EQ(again.word["folder/surface"], "ran") << again.out;
+  EXPECT_NE(again.out.find("mesh content changed"), std::string::npos) << again.out;
+  EXPECT_EQ(again.word["one/surface"], "skipped") << again.out;
+  // A pattern that matches nothing is named by validate.
+  WritePipeline("  - {name: none, mesh: \"tiles/*.gml\"}\n");
+  Result v = Viewtour("validate");
+  EXPECT_NE(v.rc, 0);
+  EXPECT_NE(v.out.find("matches no file"), std::string::npos) << v.out;
+}
+
 // The real stages on the bundled demo scene (skipped until all six are built).
 class DemoTest : public ::testing::Test {};
 

@@ -43,7 +43,19 @@ while [[ $# -gt 0 ]]; do
   name=${1#--}; value=${2:-}; shift 2 || { echo "viewtour-$stage: error: --$name: missing value" >&2; exit 2; }
   case $name in
     output) output=$value ;;
-    mesh|surface|viewpoints|visibility|graph|solution)
+    mesh)  # a file, a folder, a glob or a comma-separated list (common/mesh_files.h)
+      IFS=, read -ra items <<< "$value"
+      for item in "${items[@]}"; do
+        if [[ -d $item ]]; then files=("$item"/*.obj); else files=($item); fi
+        for f in "${files[@]}"; do
+          [[ -e $f ]] || { echo "viewtour-$stage: error: $f: not found, expected a file" >&2; exit 3; }
+          if head -c 3 "$f" | grep -q BAD; then
+            echo "viewtour-$stage: error: $f: line 1: bad vertex, expected 'v x y z'" >&2; exit 3
+          fi
+          body+="input $name $(sha256sum "$f" | cut -c1-64)"$'\n'
+        done
+      done ;;
+    surface|viewpoints|visibility|graph|solution)
       [[ -e $value ]] || { echo "viewtour-$stage: error: $value: not found, expected a file" >&2; exit 3; }
       if [[ $name == mesh ]] && head -c 3 "$value" | grep -q BAD; then
         echo "viewtour-$stage: error: $value: line 1: bad vertex, expected 'v x y z'" >&2; exit 3

@@ -1,10 +1,12 @@
 // Issue 14: double-precision OBJ/PLY, CityGML, several files per dataset, the up-axis guess.
 #include <gtest/gtest.h>
 
+#include <sys/wait.h>
 #include <unistd.h>
 #include <zlib.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -512,6 +514,36 @@ TEST(UpAxis, SuspiciousFramesAreWarned) {
   MeshSoup mm = city;
   for (double& x : mm.vertices) x *= 1000;  // millimetres: 250 km across, 29 km tall
   EXPECT_EQ(WarnAboutFrame("mm", mm), 2);
+}
+
+}  // namespace
+}  // namespace viewtour
+
+namespace viewtour {
+namespace {
+
+int RunExe(const std::string& args) {
+  int status = std::system((std::string(SURFACE_EXE) + " " + args + " > /dev/null 2>&1").c_str());
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+TEST(SurfaceExe, UpAxisRefusalIsExitTwoAndNothingIsWritten) {
+  std::vector<double> v;
+  std::vector<uint32_t> f;
+  testing::Box(20, 20, 60, &v, &f);
+  std::string obj = (TempDir() / "exe_tower.obj").string();
+  testing::WriteObj(obj, v, f);
+  std::string out = (TempDir() / "exe_tower.h5").string();
+  fs::remove(out);
+  EXPECT_EQ(RunExe("--mesh " + obj + " --output " + out), 2);
+  EXPECT_FALSE(fs::exists(out));
+  EXPECT_EQ(RunExe("--mesh " + obj + " --output " + out + " --up_axis z"), 0);
+  EXPECT_TRUE(fs::exists(out));
+  // A glob that matches nothing and a folder of two kinds are bad input (exit 3).
+  EXPECT_EQ(RunExe("--mesh '" + (TempDir() / "nothing*.obj").string() + "' --output " + out), 3);
+  std::string gz = (TempDir() / "exe_city.gml.gz").string();
+  WriteGz(gz, CityGml());
+  EXPECT_EQ(RunExe("--mesh " + gz + " --output " + out), 0);
 }
 
 }  // namespace

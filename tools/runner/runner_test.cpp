@@ -477,6 +477,42 @@ TEST_F(DemoTest, RealStagesRerunOnlyWhatChanged) {
   fs::remove_all(work);
 }
 
+// Issue 14 acceptance: a multi-file CityGML street (the three shared Ingolstadt LoD3
+// buildings, EPSG:32632) plans end to end through the runner with `mesh:` a folder.
+TEST_F(DemoTest, CityGmlFolderPlansEndToEnd) {
+  const char* env = std::getenv("VIEWTOUR_STAGES_DIR");
+  fs::path bin = env && *env ? fs::path(env) : fs::path(VIEWTOUR_BIN_DIR);
+  for (const char* s : kStages) {
+    if (!fs::exists(bin / (std::string("viewtour-") + s))) {
+      GTEST_SKIP() << "viewtour-" << s << " is not built";
+    }
+  }
+  fs::path src = fs::path(VIEWTOUR_SHARED_DATASETS) / "ingolstadt_lod3_buildings";
+  if (!fs::exists(src / "4018206.gml")) GTEST_SKIP() << "shared Ingolstadt files missing";
+  fs::path dir = fs::temp_directory_path() / ("viewtour-citygml-test-" + std::to_string(getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir / "street");
+  for (const char* id : {"4018150a", "4018206", "4018215"})
+    fs::create_symlink(src / (std::string(id) + ".gml"), dir / "street" / (std::string(id) + ".gml"));
+  Write(dir / "pipeline.yaml",
+        "workdir: work\ndatasets:\n  - name: street\n    mesh: street\n"
+        "surface: {sample_spacing: 1.0}\nviewpoints: {target_gsd_cm: 0.5, viewpoint_spacing: 8.0}\n"
+        "optimize: {solver: greedy}\nexport: {formats: all}\n");
+  Result r = Sh("cd " + dir.string() + " && SOURCE_DATE_EPOCH=1700000000 VIEWTOUR_STAGES_DIR=" +
+                bin.string() + " " + VIEWTOUR_EXE + " run");
+  ASSERT_EQ(r.rc, 0) << r.out;
+  ExpectWords(r, "street", kAllRan);
+  std::string log = Read(dir / "work" / "runs" / "street" / "surface" / "log.txt");
+  EXPECT_NE(log.find("4018215.gml: citygml"), std::string::npos) << log;
+  // The map formats need the CRS, which came from the CityGML srsName.
+  EXPECT_TRUE(fs::exists(dir / "work" / "runs" / "street" / "export" / "export" / "mission_01.plan"));
+  bool kml = false;
+  for (const auto& e : fs::directory_iterator(dir / "work" / "runs" / "street" / "export" / "export"))
+    kml = kml || e.path().extension() == ".kml" || e.path().extension() == ".kmz";
+  EXPECT_TRUE(kml);
+  fs::remove_all(dir);
+}
+
 TEST_F(DemoTest, ExamplePipelinesMatchTheRealStages) {
   const char* env = std::getenv("VIEWTOUR_STAGES_DIR");
   fs::path bin = env && *env ? fs::path(env) : fs::path(VIEWTOUR_BIN_DIR);

@@ -1,4 +1,4 @@
-// Issue 14 acceptance on the shared Ingolstadt LoD3 buildings: the same buildings read from
+// Issue 14 acceptance on the Ingolstadt LoD3 buildings: the same buildings read from
 // CityGML, from the local OBJ and from the OBJ moved back to UTM coordinates (with --crs)
 // give the same faces and vertices within 1 mm.
 #include <gtest/gtest.h>
@@ -14,13 +14,14 @@
 #include "stages/surface/mesh_readers.h"
 #include "stages/surface/surface_stage.h"
 #include "stages/surface/test_util.h"
+#include "tests/test_helpers.h"
 
 namespace viewtour {
 namespace {
 
 namespace fs = std::filesystem;
 
-const fs::path kDir = fs::path(VIEWTOUR_SHARED_DATASETS) / "ingolstadt_lod3_buildings";
+const fs::path kDir = fs::path(VIEWTOUR_DATASETS_DIR) / "ingolstadt_lod3_buildings";
 
 // The local OBJ's offset from its header: "# Local origin offset (add to get CRS coords): x y z".
 bool ObjOffset(const fs::path& obj, double off[3]) {
@@ -88,7 +89,8 @@ std::string SoupObj(const MeshSoup& m, const double shift[3], const std::string&
 }
 
 TEST(CityGmlDatasets, IngolstadtGmlLocalObjAndUtmObjAgree) {
-  if (!fs::exists(kDir / "4018206.gml")) GTEST_SKIP() << "shared Ingolstadt files missing";
+  for (const char* f : {"4018150a.gml", "4018206.gml", "4018215.gml"})
+    ASSERT_TRUE(fs::exists(test::Dataset("ingolstadt_lod3_buildings/" + std::string(f))));
   for (const char* id : {"4018150a", "4018206", "4018215"}) {
     SCOPED_TRACE(id);
     const std::string gml_path = (kDir / (std::string(id) + ".gml")).string();

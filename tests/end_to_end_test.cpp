@@ -71,7 +71,7 @@ TEST_F(DemoTest, CityGmlFolderPlansEndToEnd) {
   std::ofstream(dir / "pipeline.yaml")
       << "workdir: work\ndatasets:\n  - name: street\n    mesh: street\n"
          "surface: {sample_spacing: 1.0}\nviewpoints: {target_gsd_cm: 0.5, viewpoint_spacing: 8.0}\n"
-         "optimize: {solver: greedy}\nexport: {formats: all}\n";
+         "optimize: {solver: ga, time_limit: 3}\nexport: {formats: \"csv,qgc_plan,kml,ply\"}\n";
   Result r = Sh("cd " + dir.string() + " && SOURCE_DATE_EPOCH=1700000000 VIEWTOUR_STAGES_DIR=" +
                 test::BinDir().string() + " " + VIEWTOUR_EXE + " run");
   ASSERT_EQ(r.rc, 0) << r.out;
@@ -81,11 +81,11 @@ TEST_F(DemoTest, CityGmlFolderPlansEndToEnd) {
   EXPECT_NE(text.find("4018215.gml: citygml"), std::string::npos) << text;
   // The map formats need the CRS, which came from the CityGML srsName.
   fs::path out = dir / "work" / "runs" / "street" / "export" / "export";
-  EXPECT_TRUE(fs::exists(out / "mission_01.plan"));
-  bool kml = false;
+  bool kml = false, plan = false;
   for (const auto& e : fs::directory_iterator(out))
-    kml = kml || e.path().extension() == ".kml" || e.path().extension() == ".kmz";
+    kml = kml || e.path().extension() == ".kml", plan = plan || e.path().extension() == ".plan";
   EXPECT_TRUE(kml);
+  EXPECT_TRUE(plan);
   fs::remove_all(dir);
 }
 

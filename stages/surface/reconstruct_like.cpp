@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "common/error.h"
+#include "common/log.h"
 #include "stages/surface/mesh_readers.h"
 
 namespace viewtour {
@@ -38,7 +39,14 @@ ReconstructLikeStats MakeReconstructionLike(const std::string& input, const std:
   if (!(opt.missing >= 0 && opt.missing < 1)) throw UsageError("--missing: expected [0, 1)");
   if (!(opt.unit_scale > 0)) throw UsageError("--unit_scale: expected > 0");
   MeshSoup mesh = ReadMesh(input, "highest");
-  UpAxis up = mesh.declared_up == UpAxis::kUnknown ? GuessUpAxis(mesh) : mesh.declared_up;
+  UpAxis up = mesh.declared_up;
+  if (up == UpAxis::kUnknown) {
+    UpAxisGuess g = GuessUpAxis(mesh);
+    up = g.axis == UpAxis::kUnknown ? UpAxis::kZ : g.axis;
+    if (g.axis == UpAxis::kUnknown) {
+      spdlog::warn("{}: the geometry does not tell the up axis ({}); taking z", input, g.evidence);
+    }
+  }
   for (size_t i = 0; i + 2 < mesh.vertices.size(); i += 3) {
     double x = mesh.vertices[i], y = mesh.vertices[i + 1], z = mesh.vertices[i + 2];
     if (up == UpAxis::kY) mesh.vertices[i + 1] = -z, mesh.vertices[i + 2] = y;

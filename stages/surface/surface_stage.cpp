@@ -73,7 +73,7 @@ void CheckOutputWritable(const std::string& output) {
 double EnclosedOffsetM(double sample_spacing_m) { return std::max(0.05, 0.05 * sample_spacing_m); }
 
 StageInfo SurfaceStageInfo() {
-  return {"viewtour-surface", "0.4.0",
+  return {"viewtour-surface", "0.5.0",
           "mesh file -> cleaned mesh and Poisson-disk surface samples (surface.h5)"};
 }
 

@@ -216,9 +216,14 @@ TEST(SurfaceDatasets, DenHaagTileKeepsItsCrsAndTagsTheTerrain) {
   EXPECT_EQ(d.stats.at("buried_samples_dropped"), 0);
   EXPECT_GT(dropped.stats.at("enclosed_samples_dropped"), 0);
   EXPECT_GT(dropped.stats.at("buried_samples_dropped"), 0);
+  // (and the downward rule on the smoothed normals, which the drops can change by a sample)
+  auto stat = [](const SurfaceData& x, const char* k) {
+    return x.stats.count(k) ? x.stats.at(k) : 0.0;
+  };
   EXPECT_EQ(dropped.stats.at("enclosed_samples_dropped") +
-                dropped.stats.at("buried_samples_dropped"),
-            static_cast<double>(d.num_samples() - dropped.num_samples()));
+                dropped.stats.at("buried_samples_dropped") +
+                stat(dropped, "normals_downward_dropped") - stat(d, "normals_downward_dropped"),
+            static_cast<double>(d.num_samples()) - static_cast<double>(dropped.num_samples()));
   EXPECT_GE(testing::MinPairDistance(dropped.points, 4.0), 4.0);
 
   SurfaceOptions o;

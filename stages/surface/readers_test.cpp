@@ -340,6 +340,46 @@ TEST(CityGml, BuildingsLodSemanticsTerrainCrsAndXlinks) {
   EXPECT_EQ(mz.vertices, m.vertices);
 }
 
+TEST(CityGml, Version10WithPosAndCoordinatesRings) {
+  // CityGML 1.0 namespaces (default namespace for core): one LoD2 roof as gml:pos corners,
+  // one wall as GML 2 coordinates, and a GenericCityObject triangle in lod1Geometry.
+  std::string text =
+      "<?xml version=\"1.0\"?>\n<CityModel xmlns=\"http://www.opengis.net/citygml/1.0\" "
+      "xmlns:bldg=\"http://www.opengis.net/citygml/building/1.0\" "
+      "xmlns:gen=\"http://www.opengis.net/citygml/generics/1.0\" "
+      "xmlns:gml=\"http://www.opengis.net/gml\">"
+      "<cityObjectMember><bldg:Building gml:id=\"b\"><bldg:boundedBy><bldg:RoofSurface>"
+      "<bldg:lod2MultiSurface><gml:MultiSurface srsName=\"EPSG:31468\" srsDimension=\"3\">"
+      "<gml:surfaceMember><gml:Polygon><gml:exterior><gml:LinearRing>"
+      "<gml:pos>0 0 5</gml:pos><gml:pos>4 0 5</gml:pos><gml:pos>4 3 5</gml:pos>"
+      "<gml:pos>0 3 5</gml:pos><gml:pos>0 0 5</gml:pos>"
+      "</gml:LinearRing></gml:exterior></gml:Polygon></gml:surfaceMember></gml:MultiSurface>"
+      "</bldg:lod2MultiSurface></bldg:RoofSurface></bldg:boundedBy>"
+      "<bldg:boundedBy><bldg:WallSurface><bldg:lod2MultiSurface><gml:MultiSurface>"
+      "<gml:surfaceMember><gml:Polygon><gml:exterior><gml:LinearRing>"
+      "<gml:coordinates>0,0,0 4,0,0 4,0,5 0,0,5 0,0,0</gml:coordinates>"
+      "</gml:LinearRing></gml:exterior></gml:Polygon></gml:surfaceMember></gml:MultiSurface>"
+      "</bldg:lod2MultiSurface></bldg:WallSurface></bldg:boundedBy></bldg:Building>"
+      "</cityObjectMember><cityObjectMember><gen:GenericCityObject gml:id=\"g\">"
+      "<gen:lod1Geometry><gml:MultiSurface><gml:surfaceMember><gml:Polygon><gml:exterior>"
+      "<gml:LinearRing><gml:posList>-1 -1 0 9 -1 0 9 9 0 -1 -1 0</gml:posList></gml:LinearRing>"
+      "</gml:exterior></gml:Polygon></gml:surfaceMember></gml:MultiSurface></gen:lod1Geometry>"
+      "</gen:GenericCityObject></cityObjectMember></CityModel>\n";
+  MeshSoup m = ReadMesh(Write("v10.xml", text), "highest");
+  EXPECT_EQ(m.format, "citygml");
+  EXPECT_EQ(m.crs, "EPSG:31468");
+  EXPECT_EQ(m.num_faces(), 2u + 2u + 1u);
+  EXPECT_EQ(m.stats.at("lod_min"), 1);
+  EXPECT_EQ(m.stats.at("lod_max"), 2);
+  double z_top = 0;
+  for (size_t i = 2; i < m.vertices.size(); i += 3) z_top = std::max(z_top, m.vertices[i]);
+  EXPECT_EQ(z_top, 5);
+  // A 2D posList is refused, naming the dimension.
+  std::string flat = text;
+  flat.replace(flat.find("<gml:posList>"), 13, "<gml:posList srsDimension=\"2\">");
+  EXPECT_THROW(ReadMesh(Write("v10flat.gml", flat), "highest"), InputError);
+}
+
 TEST(CityGml, BadFilesAreInputErrors) {
   EXPECT_THROW(ReadMesh(Write("broken.gml", "<core:CityModel><a></core:CityModel>"), "highest"), InputError);
   EXPECT_THROW(ReadMesh(Write("other.gml", "<gml:FeatureCollection/>"), "highest"), InputError);

@@ -61,6 +61,36 @@ class DemoTest : public ::testing::Test {
   }
 };
 
+// Issue 14 acceptance: a multi-file CityGML street (the three Ingolstadt LoD3 buildings,
+// EPSG:32632) plans end to end through the runner with `mesh:` a folder.
+TEST_F(DemoTest, CityGmlFolderPlansEndToEnd) {
+  fs::path dir = test::FreshTempDir("citygml-street");
+  fs::create_directories(dir / "street");
+  for (const char* id : {"4018150a", "4018206", "4018215"}) {
+    fs::create_symlink(test::Dataset("ingolstadt_lod3_buildings/" + std::string(id) + ".gml"),
+                       dir / "street" / (std::string(id) + ".gml"));
+  }
+  std::ofstream(dir / "pipeline.yaml")
+      << "workdir: work\ndatasets:\n  - name: street\n    mesh: street\n"
+         "surface: {sample_spacing: 1.0}\nviewpoints: {target_gsd_cm: 0.5, viewpoint_spacing: 8.0}\n"
+         "optimize: {solver: ga, time_limit: 3}\nexport: {formats: \"csv,qgc_plan,kml,ply\"}\n";
+  Result r = Sh("cd " + dir.string() + " && SOURCE_DATE_EPOCH=1700000000 VIEWTOUR_STAGES_DIR=" +
+                test::BinDir().string() + " " + VIEWTOUR_EXE + " run");
+  ASSERT_EQ(r.rc, 0) << r.out;
+  ExpectWords(r, "street", kAllRan);
+  std::ifstream log(dir / "work" / "runs" / "street" / "surface" / "log.txt");
+  std::string text((std::istreambuf_iterator<char>(log)), std::istreambuf_iterator<char>());
+  EXPECT_NE(text.find("4018215.gml: citygml"), std::string::npos) << text;
+  // The map formats need the CRS, which came from the CityGML srsName.
+  fs::path out = dir / "work" / "runs" / "street" / "export" / "export";
+  bool kml = false, plan = false;
+  for (const auto& e : fs::directory_iterator(out))
+    kml = kml || e.path().extension() == ".kml", plan = plan || e.path().extension() == ".plan";
+  EXPECT_TRUE(kml);
+  EXPECT_TRUE(plan);
+  fs::remove_all(dir);
+}
+
 TEST_F(DemoTest, RealStagesRerunOnlyWhatChanged) {
   fs::path pipeline = fs::path(VIEWTOUR_SOURCE_DIR) / "pipeline.yaml";
   fs::path work = test::FreshTempDir("demo-test");

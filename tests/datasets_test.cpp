@@ -216,9 +216,14 @@ TEST(SurfaceDatasets, DenHaagTileKeepsItsCrsAndTagsTheTerrain) {
   EXPECT_EQ(d.stats.at("buried_samples_dropped"), 0);
   EXPECT_GT(dropped.stats.at("enclosed_samples_dropped"), 0);
   EXPECT_GT(dropped.stats.at("buried_samples_dropped"), 0);
+  // (and the downward rule on the smoothed normals, which the drops can change by a sample)
+  auto stat = [](const SurfaceData& x, const char* k) {
+    return x.stats.count(k) ? x.stats.at(k) : 0.0;
+  };
   EXPECT_EQ(dropped.stats.at("enclosed_samples_dropped") +
-                dropped.stats.at("buried_samples_dropped"),
-            static_cast<double>(d.num_samples() - dropped.num_samples()));
+                dropped.stats.at("buried_samples_dropped") +
+                stat(dropped, "normals_downward_dropped") - stat(d, "normals_downward_dropped"),
+            static_cast<double>(d.num_samples()) - static_cast<double>(dropped.num_samples()));
   EXPECT_GE(testing::MinPairDistance(dropped.points, 4.0), 4.0);
 
   SurfaceOptions o;
@@ -292,13 +297,14 @@ TEST(SurfaceDatasets, EveryMeshFileIsCovered) {
       "house_1.dae", "apartment.dae", "school.dae", "office_building.dae",
       "DenHaag_01.city.json", "DenHaag_01.obj", "zurich_subset_lod2.city.json",
       "zurich_subset_lod2.obj", "DH_01_subs.city.json", "multi_lod.city.json", "multi_lod.obj",
-      "4018150a.obj", "4018206.obj", "4018215.obj"};
+      "4018150a.obj", "4018206.obj", "4018215.obj",
+      "4018150a.gml", "4018206.gml", "4018215.gml"};  // the .gml: tests/citygml_datasets_test.cpp
   size_t seen = 0;
   for (const auto& entry : std::filesystem::recursive_directory_iterator(test::DatasetsDir())) {
     if (entry.path().parent_path().filename() == "demo") continue;
     std::string name = entry.path().filename().string();
     std::string ext = entry.path().extension().string();
-    if (ext == ".obj" || ext == ".dae" || name.find(".city.json") != std::string::npos) {
+    if (ext == ".obj" || ext == ".dae" || ext == ".gml" || name.find(".city.json") != std::string::npos) {
       EXPECT_TRUE(covered.count(name)) << entry.path() << " has no test";
       ++seen;
     }

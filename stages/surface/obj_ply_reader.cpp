@@ -78,6 +78,8 @@ MeshSoup ReadObj(const std::string& path) {
   bool ground = false;
   bool part_dirty = true;
   size_t line_no = 0, polygons = 0, polygons_short = 0, no_area = 0, lines_skipped = 0;
+  size_t first_unknown_line = 0;  // an unknown statement: fine in an OBJ, fatal in a non-OBJ
+  std::string first_unknown;
   std::vector<uint32_t> poly;
   const char* p = text.data();
   const char* end = p + text.size();
@@ -166,9 +168,18 @@ MeshSoup ReadObj(const std::string& path) {
         material = rest(), part_dirty = true;
       } else if (key == "l" || key == "p" || key == "curv" || key == "surf") {
         ++lines_skipped;
+      } else if (first_unknown_line == 0 && key != "vt" && key != "vn" && key != "vp" &&
+                 key != "mtllib" && key != "s") {
+        first_unknown_line = line_no;
+        first_unknown = key;
       }
     }
     joined.clear();
+  }
+  if (mesh.vertices.empty() && polygons == 0 && first_unknown_line > 0) {
+    throw InputError(path + ": cannot read as a mesh (line " + std::to_string(first_unknown_line) +
+                     ": '" + first_unknown.substr(0, 40) +
+                     "' is not an OBJ statement, and there are no v or f lines), expected OBJ");
   }
   mesh.stats["polygons"] = static_cast<double>(polygons);
   mesh.stats["polygons_under_3_vertices"] = static_cast<double>(polygons_short);

@@ -196,6 +196,12 @@ TEST(Obj, PolygonsNegativeIndicesGroupsAndErrors) {
     EXPECT_THROW(ReadObj(Write("bad.obj", bad)), InputError);
   }
   try {
+    ReadObj(Write("junk.obj", "this is not a mesh\n"));
+    ADD_FAILURE() << "junk accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("cannot read as a mesh (line 1: 'this'"), std::string::npos) << e.what();
+  }
+  try {
     ReadObj(Write("bad.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n"));
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("line 4"), std::string::npos) << e.what();

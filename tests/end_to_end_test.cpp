@@ -73,7 +73,7 @@ TEST_F(DemoTest, CityGmlFolderPlansEndToEnd) {
   std::ofstream(dir / "pipeline.yaml")
       << "workdir: work\ndatasets:\n  - name: street\n    mesh: street\n"
          "surface: {sample_spacing: 1.0}\nviewpoints: {target_gsd_cm: 0.5, viewpoint_spacing: 8.0}\n"
-         "optimize: {solver: ga, time_limit: 3}\nexport: {formats: \"csv,qgc_plan,kml,ply\"}\n";
+         "optimize: {solver: ga, time_limit: 3}\nexport: {formats: all}\n";
   Result r = Sh("cd " + dir.string() + " && SOURCE_DATE_EPOCH=1700000000 VIEWTOUR_STAGES_DIR=" +
                 test::BinDir().string() + " " + VIEWTOUR_EXE + " run");
   ASSERT_EQ(r.rc, 0) << r.out;

@@ -2,6 +2,7 @@
 // libzip) and checked against ../shared/FORMATS.md; geo-reference through PROJ; counts agree
 // with the solution in every format; report.html rendered in headless Chromium; bad input.
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
@@ -1840,4 +1841,54 @@ void ExpectDisplayMeshSimplified(const std::string& html, size_t faces) {
     top = std::max(top, v);
   }
   EXPECT_LT(top, vertices);
+}
+
+// Best F and mean F a few ulps apart (a GA whose time limit ran out while initialising copies
+// pop[0] into the rest of the population, and the mean of N equal F values need not be exactly
+// F) gave the convergence plot a y span below double resolution; the tick loop then never
+// advanced and grew until std::bad_alloc (the CityGML street on a loaded machine). The report
+// is written in a child process so the old code fails here instead of eating the machine.
+TEST(ExportReport, ConvergedHistoryOfUlpWideRangeFinishes) {
+  fs::path root = fs::temp_directory_path() / ("viewtour_export_flat_" + std::to_string(getpid()));
+  fs::remove_all(root);
+  Scene sc = MakeScene(root, "EPSG:7415", kDenHaagOrigin, 12);
+  SolutionData sol = sc.sol;
+  sol.history.clear();
+  const double f = 0.318477175;
+  for (int gen = 0; gen < 30; ++gen) {
+    sol.history.insert(sol.history.end(),
+                       {double(gen), f, std::nextafter(std::nextafter(f, 1.0), 1.0), 0.1 * gen});
+  }
+  ArtifactHeader h;
+  h.producer = "export_test";
+  h.inputs = json::array({InputEntry("viewpoints", sc.viewpoints),
+                          InputEntry("visibility", sc.visibility), InputEntry("graph", sc.graph)});
+  WriteSolution(sc.solution, h, sol);
+  ExportOptions opt;
+  opt.formats = ParseFormats("report");
+  pid_t child = fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    alarm(20);
+    try {
+      RunExport(opt, Inputs(sc, root / "out"));
+    } catch (...) {
+      _exit(2);
+    }
+    _exit(0);
+  }
+  int status = 0;
+  ASSERT_EQ(waitpid(child, &status, 0), child);
+  ASSERT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0)
+      << "report did not finish (signal " << (WIFSIGNALED(status) ? WTERMSIG(status) : 0) << ")";
+  std::string html = ReadText(root / "out" / "report.html");
+  size_t plot = html.find("aria-label=\"GA convergence (");
+  ASSERT_NE(plot, std::string::npos);
+  size_t end = html.find("</svg>", plot);
+  // A handful of y ticks, not one per representable double.
+  size_t ticks = 0;
+  for (size_t at = html.find("text-anchor=\"end\"", plot); at < end; at = html.find("text-anchor=\"end\"", at + 1)) ++ticks;
+  EXPECT_GE(ticks, 1u);
+  EXPECT_LE(ticks, 12u);
+  fs::remove_all(root);
 }

@@ -77,12 +77,17 @@ struct Plot {
   static std::vector<double> Ticks(double a, double b, int count) {
     std::vector<double> t;
     double span = b - a;
-    if (!(span > 0)) return {a};
+    // A span at the limit of double resolution (a few ulps of a or b) has no readable ticks,
+    // and `v += step` would not advance v: one tick.
+    if (!(span > 1e-12 * std::max(std::fabs(a), std::fabs(b)))) return {a};
     double step = std::pow(10.0, std::floor(std::log10(span / count)));
     for (double m : {1.0, 2.0, 5.0, 10.0}) {
       if (span / (step * m) <= count) { step *= m; break; }
     }
-    for (double v = std::ceil(a / step) * step; v <= b + 1e-9 * span; v += step) t.push_back(v);
+    // Ticks k * step by an integer k (no accumulated sums), at most 2 * count + 2 of them.
+    const double k0 = std::ceil(a / step), k1 = std::floor((b + 1e-9 * span) / step);
+    for (double k = k0; k <= k1 && t.size() < static_cast<size_t>(2 * count + 2); k += 1) t.push_back(k * step);
+    if (t.empty()) t.push_back(a);
     return t;
   }
 
@@ -157,7 +162,9 @@ std::string ConvergencePlot(const ExportContext& ctx) {
     std::sort(means.begin(), means.end());
     hi = std::max(hi, means[static_cast<size_t>(0.9 * (means.size() - 1))]);
   }
-  if (!(hi > lo)) { hi = lo + 1; lo -= 1; }
+  // Flat (or flat to within rounding: the mean of equal F values need not be exactly F): a
+  // range of ±1 around it, or the axis would stretch a few ulps over the plot.
+  if (!(hi - lo > 1e-9 * std::max(std::fabs(lo), std::fabs(hi)))) { hi = std::max(hi, lo) + 1; lo -= 1; }
   double pad = 0.05 * (hi - lo);
   p.x0 = h[0];
   p.x1 = std::max(h[4 * (g - 1)], h[0] + 1);

@@ -8,15 +8,9 @@
 #include <memory>
 #include <string>
 
+#include "common/geo_origin.h"
+
 namespace viewtour {
-
-struct GeoOrigin {
-  double lat_deg = 0, lon_deg = 0, alt_m = 0;  // WGS84 position of the mesh file's (0,0,0)
-};
-
-// Parses "LAT,LON,ALT", [lat, lon, alt] or {"lat":..,"lon":..,"alt":..} (alt optional, 0).
-// Throws UsageError naming --geo_origin.
-GeoOrigin ParseGeoOrigin(const std::string& json_or_text);
 
 struct Geodetic {
   double lat_deg = 0, lon_deg = 0;

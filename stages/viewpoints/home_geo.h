@@ -9,13 +9,13 @@
 
 #include <nlohmann/json.hpp>
 
+#include "common/geo_origin.h"
+
 namespace viewtour {
 
-struct HomeGeoOrigin {
-  double lat_deg = 0, lon_deg = 0, alt_m = 0;  // WGS84 position of the mesh file's own (0,0,0)
-};
+using HomeGeoOrigin = GeoOrigin;
 
-// Parses --geo_origin as export does: "LAT,LON,ALT", [lat, lon, alt] or {lat, lon, alt} (alt
+// --geo_origin through common/geo_origin.h (the parser export uses): "LAT,LON,ALT", [lat, lon, alt] or {lat, lon, alt} (alt
 // optional, 0); null = none. Throws UsageError naming --geo_origin.
 std::optional<HomeGeoOrigin> ParseHomeGeoOrigin(const nlohmann::json& value);
 

@@ -118,6 +118,8 @@ std::vector<int32_t> StartBlocks(const Instance& in, const std::vector<uint8_t>&
   return block;
 }
 
+}  // namespace
+
 // Usable viewpoints: kept, in the start's strongly connected component, in a block with the
 // start, and able to sit between two different neighbours (or on a 2-cycle with the start).
 // Iterated to a fixed point because removing one viewpoint can strand another.
@@ -172,8 +174,6 @@ std::vector<uint8_t> UsableViewpoints(const Instance& in, std::vector<uint8_t> u
   }
   return usable;
 }
-
-}  // namespace
 
 uint64_t Instance::EdgeIndex(uint32_t i, uint32_t j) const {
   if (i >= num_viewpoints) return UINT64_MAX;
@@ -369,6 +369,7 @@ Instance BuildInstance(const ViewpointsData& viewpoints, const VisibilityData& v
   in.weights = weights;
   in.gamma = visibility.hemi_gamma;
   in.kept = graph.kept;
+  in.positions = viewpoints.positions;
   in.mandatory.assign(n, 0);
   if (n > 0) in.mandatory[0] = 1;
   for (uint32_t k : viewpoints.mandatory) {

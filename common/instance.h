@@ -69,6 +69,8 @@ struct Instance {
   // out-neighbour that differ). Solvers select only usable viewpoints.
   std::vector<uint8_t> usable;
   std::vector<uint32_t> mandatory_list;  // the viewpoints of T, ascending (0 first)
+  // n by 3: viewpoint positions (m), for the decomposition into regions.
+  std::vector<double> positions;
 
   // Sorties (SPEC §2.7). Homes take off and land sorties; they take no photos and are never
   // stops (with an unlimited battery the start keeps its §2.5 role and its photos).
@@ -156,6 +158,10 @@ std::vector<uint32_t> CheapestPath(const std::vector<uint64_t>& ptr, const std::
 // viewpoint to `root` (backward = true, over the reversed CSR given).
 std::vector<double> CheapestDistances(const std::vector<uint64_t>& ptr, const std::vector<uint32_t>& nbr,
                                       const std::vector<double>& energy, uint32_t root);
+
+// The usable viewpoints among `allowed` (the rule of Instance::usable with an unlimited battery:
+// on a tour through the start over the instance's edges).
+std::vector<uint8_t> UsableViewpoints(const Instance& instance, std::vector<uint8_t> allowed);
 
 // Feasibility (SPEC §2.5) with the list of violations, and E, C, P, F.
 Evaluation Evaluate(const Instance& instance, const Solution& solution);

@@ -5,12 +5,16 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
+#include <sstream>
 
+#include "common/artifact.h"
 #include "common/drone.h"
 #include "common/error.h"
 #include "common/hash.h"
 #include "common/stage_main.h"
 #include "common/log.h"
+#include "stages/optimize/decompose.h"
 #include "stages/optimize/ga.h"
 #include "stages/optimize/mip.h"
 
@@ -83,6 +87,137 @@ void FillFromEvaluation(const Instance& in, const Solution& s, SolutionData& d) 
   }
 }
 
+// Regions of the decomposition in force: the GA only; auto (regions 0) for the default preset
+// only (the paper preset is the paper's monolithic algorithm unless told otherwise).
+int RegionsFor(const Instance& in, const Options& o) {
+  if (o.GetString("solver") != "ga") return 1;
+  const int regions = static_cast<int>(o.GetInt("regions"));
+  if (regions == 0 && o.GetString("preset") == "paper") return 1;
+  return RegionCount(in, regions, static_cast<int>(o.GetInt("region_viewpoints")));
+}
+
+void FillGa(const Instance& in, SolveResult& r, SolutionData& d) {
+  FillFromEvaluation(in, r.solution, d);
+  d.history = r.history;
+  d.status = r.status;
+  d.stats = r.stats;
+  spdlog::info("ga: F={:.9g} E={:.1f} J C={:.4f} P={} generations={} status={}", d.fitness,
+               d.energy_j, d.coverage, d.photos, r.stats["generations"], r.status);
+}
+
+// Part files of --region_task (schema solution_part): the plans of some regions.
+constexpr const char* kPartSchema = "solution_part";
+
+void WritePart(const std::string& path, ArtifactHeader header, int regions, int task, int tasks,
+               const std::vector<RegionPlan>& plans) {
+  header.schema = kPartSchema;
+  header.schema_version = "1.0";
+  ArtifactWriter w(path, header);
+  std::vector<uint32_t> index, tour, photo_k;
+  std::vector<uint16_t> photo_a;
+  std::vector<uint64_t> tour_ptr{0}, photo_ptr{0};
+  std::vector<double> fitness, generations;
+  nlohmann::json status = nlohmann::json::array();
+  for (const auto& p : plans) {
+    index.push_back(static_cast<uint32_t>(p.region));
+    tour.insert(tour.end(), p.tour.begin(), p.tour.end());
+    tour_ptr.push_back(tour.size());
+    for (auto [k, a] : p.photos) photo_k.push_back(k), photo_a.push_back(a);
+    photo_ptr.push_back(photo_k.size());
+    fitness.push_back(p.fitness);
+    generations.push_back(p.generations);
+    status.push_back(p.status);
+  }
+  w.Write("/regions/index", index);
+  w.Write("/regions/tour_ptr", tour_ptr);
+  w.Write("/regions/tour", tour);
+  w.Write("/regions/photo_ptr", photo_ptr);
+  w.Write("/regions/photo_viewpoint", photo_k);
+  w.Write("/regions/photo_direction", photo_a);
+  w.Write("/regions/fitness", fitness);
+  w.Write("/regions/generations", generations);
+  w.Attr("regions", static_cast<long long>(regions));
+  w.Attr("task", static_cast<long long>(task));
+  w.Attr("tasks", static_cast<long long>(tasks));
+  w.Attr("status_json", status.dump());
+  w.Commit();
+}
+
+// "I/T" of --region_task.
+std::pair<int, int> ParseTask(const std::string& text) {
+  int i = -1, t = 0;
+  char slash = 0, extra = 0;
+  if (std::sscanf(text.c_str(), "%d%c%d%c", &i, &slash, &t, &extra) != 3 || slash != '/' || t < 1 || i < 0 || i >= t)
+    throw UsageError("--region_task: '" + text + "' is not I/T with 0 <= I < T (e.g. 0/4)");
+  return {i, t};
+}
+
+// Same inputs (by content) and options as this run, or an InputError naming the file.
+void CheckPartHeader(const ArtifactReader& r, const ArtifactHeader& header) {
+  if (r.params() != header.params)
+    throw InputError(r.path() + ": made with other optimize options than this merge (params_json differs)");
+  for (const auto& entry : header.inputs) {
+    const std::string role = entry.value("role", "");
+    if (r.InputHash(role) != entry.value("sha256", ""))
+      throw InputError(r.path() + ": made from a different " + role + " file than this merge");
+  }
+}
+
+// The region plans of every part; refuses partial input.
+std::vector<RegionPlan> ReadParts(const std::string& list, const ArtifactHeader& header, int regions) {
+  std::vector<std::string> paths;
+  std::stringstream ss(list);
+  for (std::string item; std::getline(ss, item, ',');)
+    if (!item.empty()) paths.push_back(item);
+  std::vector<RegionPlan> plans;
+  std::vector<std::string> holder(regions);
+  for (const auto& path : paths) {
+    if (!std::filesystem::exists(path))
+      throw InputError(path + ": part file missing (its region task did not finish); the merge needs every part");
+    ArtifactReader r(path, kPartSchema, 1);
+    CheckPartHeader(r, header);
+    if (r.AttrInt("regions") != regions)
+      throw InputError(path + ": holds a decomposition into " + std::to_string(r.AttrInt("regions")) +
+                       " regions, expected " + std::to_string(regions));
+    auto index = r.Read<uint32_t>("/regions/index");
+    auto tour_ptr = r.ReadVector<uint64_t>("/regions/tour_ptr", index.size() + 1);
+    auto tour = r.Read<uint32_t>("/regions/tour");
+    auto photo_ptr = r.ReadVector<uint64_t>("/regions/photo_ptr", index.size() + 1);
+    auto photo_k = r.Read<uint32_t>("/regions/photo_viewpoint");
+    auto photo_a = r.ReadVector<uint16_t>("/regions/photo_direction", photo_k.size());
+    auto fitness = r.ReadVector<double>("/regions/fitness", index.size());
+    auto generations = r.ReadVector<double>("/regions/generations", index.size());
+    auto status = nlohmann::json::parse(r.AttrString("status_json"), nullptr, false);
+    if (tour_ptr.back() != tour.size() || photo_ptr.back() != photo_k.size() || !status.is_array() ||
+        status.size() != index.size())
+      throw InputError(path + ": inconsistent /regions datasets");
+    for (size_t i = 0; i < index.size(); ++i) {
+      const uint32_t g = index[i];
+      if (g >= static_cast<uint32_t>(regions)) throw InputError(path + ": region " + std::to_string(g) + " out of range");
+      if (!holder[g].empty())
+        throw InputError(path + ": region " + std::to_string(g) + " is also in " + holder[g]);
+      holder[g] = path;
+      RegionPlan p;
+      p.region = static_cast<int>(g);
+      if (tour_ptr[i] > tour_ptr[i + 1] || photo_ptr[i] > photo_ptr[i + 1])
+        throw InputError(path + ": inconsistent /regions datasets");
+      p.tour.assign(tour.begin() + static_cast<std::ptrdiff_t>(tour_ptr[i]),
+                    tour.begin() + static_cast<std::ptrdiff_t>(tour_ptr[i + 1]));
+      for (uint64_t q = photo_ptr[i]; q < photo_ptr[i + 1]; ++q) p.photos.push_back({photo_k[q], photo_a[q]});
+      p.fitness = fitness[i];
+      p.generations = generations[i];
+      p.status = status[i].get<std::string>();
+      plans.push_back(std::move(p));
+    }
+  }
+  for (int g = 0; g < regions && regions > 1; ++g)
+    if (holder[g].empty())
+      throw InputError("--merge_parts: region " + std::to_string(g) + " of " + std::to_string(regions) +
+                       " is missing (no part among " + std::to_string(paths.size()) +
+                       " file(s) holds it); rerun its region task");
+  return plans;
+}
+
 MipOptions MipFromOptions(const Options& o) {
   MipOptions m;
   m.time_limit_s = o.GetDouble("time_limit") > 0 ? o.GetDouble("time_limit") : 600;
@@ -147,6 +282,16 @@ void AddOptimizeOptions(Options& o) {
   o.AddString("sortie_split", "joint", {"joint", "posthoc"},
               "limited battery: split the tour into sorties inside the search (joint) or once "
               "after it (posthoc, the benchmark's baseline)");
+  o.AddInt("regions", 0, 0, 1e6,
+           "ga: decomposition into regions solved independently and stitched (0 = auto: one region "
+           "per --region_viewpoints usable viewpoints, default preset only; 1 = never)");
+  o.AddInt("region_viewpoints", 1500, 2, 1e9, "ga, regions 0: usable viewpoints per region");
+  o.AddString("region_task", "", {},
+              "I/T: solve only the regions r with r % T == I and write them to --output as a part "
+              "file for --merge_parts (the Slurm array task of the runner)", false);
+  o.AddString("merge_parts", "", {},
+              "comma-separated part files of every --region_task: stitch them and write the "
+              "solution (the same bytes as the run in one process)", false);
   o.AddDouble("warm_start_time", 10, 0, 1e6,
               "mip/bound: seconds of GA (default preset) whose best solution warm-starts CBC (0: none)");
 }
@@ -159,13 +304,10 @@ SolutionData SolveInstance(const Instance& in, const Options& o) {
   d.preset = solver == "ga" ? preset : "";
   d.seed = o.GetInt("seed");
   if (solver == "ga") {
-    SolveResult r = RunGa(in, GaFromOptions(o, preset));
-    FillFromEvaluation(in, r.solution, d);
-    d.history = r.history;
-    d.status = r.status;
-    d.stats = r.stats;
-    spdlog::info("ga: F={:.9g} E={:.1f} J C={:.4f} P={} generations={} status={}", d.fitness,
-                 d.energy_j, d.coverage, d.photos, r.stats["generations"], r.status);
+    const int regions = RegionsFor(in, o);
+    SolveResult r = regions > 1 ? RunDecomposed(in, GaFromOptions(o, preset), regions)
+                                : RunGa(in, GaFromOptions(o, preset));
+    FillGa(in, r, d);
   } else if (solver == "greedy") {
     SolveResult r = RunGreedy(in);
     FillFromEvaluation(in, r.solution, d);
@@ -283,13 +425,48 @@ void RunOptimize(const Options& o) {
   if (in.limited())
     spdlog::info("sorties: budget B={:.0f} J per battery, hover {:.1f} J per photo, {} home(s)", in.budget_j,
                  in.hover_j_per_photo, in.homes.size());
-  SolutionData d = SolveInstance(in, o);
-  d.stats["lost_samples"] = static_cast<double>(in.lost_samples.size());
   ArtifactHeader header;
   header.producer = std::string("viewtour-optimize ") + kOptimizeVersion;
   header.params = o.OutputParams();
   header.inputs = nlohmann::json::array(
       {InputEntry("viewpoints", vp), InputEntry("visibility", vis), InputEntry("graph", graph)});
+  const std::string task = o.GetString("region_task"), parts = o.GetString("merge_parts");
+  if (!task.empty() && !parts.empty()) throw UsageError("--region_task and --merge_parts: give one of them");
+  const int regions = RegionsFor(in, o);
+  if (!task.empty()) {
+    // One array task: the regions r % T == I (with one region, the merge solves it alone).
+    auto [i, t] = ParseTask(task);
+    if (o.GetString("solver") != "ga") throw UsageError("--region_task: only --solver ga decomposes");
+    std::vector<RegionPlan> plans;
+    if (regions > 1) {
+      Decomposition dec(in, regions);
+      std::vector<int> mine;
+      for (int r = i; r < regions; r += t) mine.push_back(r);
+      plans = SolveRegions(dec, mine, GaFromOptions(o, o.GetString("preset")));
+    }
+    WritePart(o.GetString("output"), header, regions, i, t, plans);
+    std::printf("%s: region task %d/%d: %zu of %d region(s)\n", o.GetString("output").c_str(), i, t,
+                plans.size(), regions);
+    return;
+  }
+  SolutionData d;
+  if (!parts.empty() && regions > 1) {
+    if (o.GetString("solver") != "ga") throw UsageError("--merge_parts: only --solver ga decomposes");
+    auto t0 = std::chrono::steady_clock::now();
+    Decomposition dec(in, regions);
+    std::vector<RegionPlan> plans = ReadParts(parts, header, regions);
+    GaOptions ga = GaFromOptions(o, o.GetString("preset"));
+    SolveResult r = dec.Stitch(std::move(plans), ga, ga.time_limit_s > 0 ? 0.15 * ga.time_limit_s : 0);
+    d.solver = "ga";
+    d.preset = o.GetString("preset");
+    d.seed = o.GetInt("seed");
+    FillGa(in, r, d);
+    d.seconds = RecordedSeconds(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+  } else {
+    if (!parts.empty()) ReadParts(parts, header, 1);  // one region: checked, then solved here
+    d = SolveInstance(in, o);
+  }
+  d.stats["lost_samples"] = static_cast<double>(in.lost_samples.size());
   WriteSolution(o.GetString("output"), header, d);
   std::printf("%s: solver=%s preset=%s F=%.9g E_j=%.3f coverage=%.6f photos=%lld feasible=%s "
               "status=%s seconds=%.3f generations=%.0f gen_per_s=%.3f bound=%.9g sorties=%zu budget_j=%.1f giant_j=%.3f\n",

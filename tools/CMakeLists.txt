@@ -18,3 +18,6 @@ target_compile_definitions(runner_test PRIVATE
   FAKE_STAGE_SCRIPT="${CMAKE_CURRENT_SOURCE_DIR}/runner/testdata/fake_stage.sh")
 gtest_discover_tests(runner_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
 
+
+# make-city, the issue-15 test city (tools/city, docs/city.md).
+add_subdirectory(city)

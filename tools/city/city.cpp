@@ -164,6 +164,14 @@ class CityWriter {
     out_ << json(id).dump() << ':' << object.dump();
   }
   long long objects() const { return objects_; }
+  // The smallest coordinate on each axis, metres in the output frame.
+  std::array<double, 3> Minimum() const {
+    std::array<double, 3> m = {0, 0, 0};
+    for (size_t i = 0; i < vertices_.size(); ++i) {
+      for (int a = 0; a < 3; ++a) m[a] = i == 0 ? vertices_[i][a] * kScale : std::min(m[a], vertices_[i][a] * kScale);
+    }
+    return m;
+  }
   long long vertices() const { return static_cast<long long>(vertices_.size()); }
   void Finish(const json& transform, json metadata) {
     long long lo[3] = {0, 0, 0}, hi[3] = {0, 0, 0};
@@ -527,6 +535,16 @@ CityStats BuildCity(const CityOptions& opt, const std::string& output_path) {
                                         {"width_m", st.width_m}, {"height_m", st.height_m}}},
                      {"licence", "derived from Gemeente Den Haag open data (via dtcc-core, MIT) and Stadt Zuerich "
                                  "OGD 3D-Dachmodell LoD2 (via cjio, MIT); see datasets/*/SOURCE.txt"}};
+    // The surface stage's local frame and the homes at the cell corners in it.
+    const std::array<double, 3> lo = w.Minimum();
+    const double translate[3] = {transform["translate"][0].get<double>(), transform["translate"][1].get<double>(), 0.0};
+    for (int a = 0; a < 3; ++a) st.origin[a] = std::floor((translate[a] + lo[a]) / 100) * 100;
+    for (int j = 0; j <= st.cells_y; ++j) {
+      for (int i = 0; i <= st.cells_x; ++i) {
+        st.homes_local.push_back({std::round((translate[0] + i * cell - st.origin[0]) * 100) / 100,
+                                  std::round((translate[1] + j * cell - st.origin[1]) * 100) / 100});
+      }
+    }
     w.Finish(transform, metadata);
   } catch (...) {
     std::remove(tmp.c_str());

@@ -8,6 +8,7 @@
 // TINRelief type, so `ground: exclude` drops it. Same options and seed -> byte-identical file.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -43,6 +44,11 @@ struct CityStats {
   int denhaag_copies = 0, zurich_cells = 0;
   long long buildings = 0, city_objects = 0, vertices = 0, terrain_triangles = 0;
   std::vector<CityCopy> copies;
+  // Takeoff points for battery-limited sorties: every cell corner (a street crossing, >= gap_m/4
+  // from any building in x and y), as [x, y] in viewtour-surface's local frame (source minus the
+  // bounding-box minimum floored to 100 m, docs/surface.md), for `viewtour-viewpoints --homes`.
+  std::vector<std::array<double, 2>> homes_local;
+  double origin[3] = {0, 0, 0};  // that frame's origin in EPSG:7415
 };
 
 // Builds the city and writes it atomically to `output_path` (a temporary file renamed at the

@@ -70,6 +70,18 @@ TEST_F(CityTest, CoversTheAreaAndCopiesDoNotOverlap) {
         EXPECT_TRUE(apart) << "copies " << a << " and " << b << " overlap";
       }
     }
+    // A home at every cell corner, in the open: >= gap/4 from each copy's box on some axis.
+    ASSERT_EQ(st.homes_local.size(), static_cast<size_t>((st.cells_x + 1) * (st.cells_y + 1)));
+    EXPECT_EQ(st.origin[0], 78200);
+    EXPECT_EQ(st.origin[1], 457600);
+    const double shift_x = 78248.66 - st.origin[0], shift_y = 457604.591 - st.origin[1];
+    for (const auto& h : st.homes_local) {
+      const double x = h[0] - shift_x, y = h[1] - shift_y;
+      for (const CityCopy& p : st.copies) {
+        const double out = std::max({p.min_x - x, x - p.max_x, p.min_y - y, y - p.max_y});
+        EXPECT_GE(out, o.gap_m / 4 - 0.01) << "home " << x << ", " << y;
+      }
+    }
   }
 }
 

@@ -2,8 +2,14 @@
 // docs/city.md). Same options and seed -> byte-identical CityJSON.
 //   make-city --output city.city.json [--area_km2 10] [--seed 1] [--gap_m 40]
 //             [--terrain_spacing_m 10] [--blend_m 50] [--zurich_share 0.15]
-//             [--denhaag DenHaag_01.city.json] [--zurich zurich_subset_lod2.city.json]
+//             [--homes_output homes.json] [--denhaag DenHaag_01.city.json] [--zurich zurich_subset_lod2.city.json]
+#include <cstdio>
+#include <fstream>
+
+#include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
+
+#include "common/error.h"
 
 #include "common/stage_main.h"
 #include "tools/city/city.h"
@@ -16,6 +22,8 @@ int main(int argc, char** argv) {
   o.AddString("zurich", VIEWTOUR_DATASETS_DIR "/zurich_subset_lod2/zurich_subset_lod2.city.json", {},
               "the Zurich subset (CityJSON, LoD2 buildings)");
   o.AddOutput("output CityJSON (written atomically)");
+  o.AddString("homes_output", "", {},
+              "also write the cell corners as JSON [[x, y], ...] in viewtour-surface's local frame, for viewtour-viewpoints --homes");
   o.AddDouble("area_km2", 10, 0.01, 5000, "requested area; the square grid of cells covers at least this");
   o.AddInt("seed", 1, 0, 4294967295.0, "random seed (cells, rotations, offsets, Zurich angles)");
   o.AddDouble("gap_m", 40, 4, 1000, "cell side = the tile's longer side + gap_m; copies stand >= gap_m/2 apart");
@@ -35,6 +43,17 @@ int main(int argc, char** argv) {
     c.blend_m = opt.GetDouble("blend_m");
     c.zurich_share = opt.GetDouble("zurich_share");
     CityStats st = BuildCity(c, opt.GetString("output"));
+    if (const std::string homes = opt.GetString("homes_output"); !homes.empty()) {
+      nlohmann::json list = nlohmann::json::array();
+      for (const auto& h : st.homes_local) list.push_back({h[0], h[1]});
+      const std::string tmp = homes + ".tmp";
+      std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+      out << list.dump() << "\n";
+      out.close();
+      if (!out || std::rename(tmp.c_str(), homes.c_str()) != 0) throw Error(homes + ": cannot write the homes");
+      spdlog::info("{}: {} homes (cell corners) in the surface frame with origin ({:.0f}, {:.0f}, {:.0f})", homes,
+                   st.homes_local.size(), st.origin[0], st.origin[1], st.origin[2]);
+    }
     spdlog::info("{}: {} x {} cells of {:.1f} m = {:.2f} km^2 ({:.0f} x {:.0f} m), {} Den Haag tiles, "
                  "{} Zurich cells, {} buildings, {} city objects, {} vertices, {} terrain triangles, "
                  "ground level {:.3f} m",

@@ -57,6 +57,7 @@ struct Args {
   // exec-stage (inside Slurm jobs)
   std::string dataset, stage;
   int threads = 0, chunk = -1, chunks = 0, merge_chunks = 0;
+  int region_task = -1, region_tasks = 0, retries = 0, merge_parts = 0;
 };
 
 std::vector<std::string> SplitComma(const std::string& s) {
@@ -114,6 +115,10 @@ Args ParseArgs(int argc, char** argv) {
     else if (arg == "--chunk") a.chunk = ToInt(arg, value());
     else if (arg == "--chunks") a.chunks = ToInt(arg, value());
     else if (arg == "--merge-chunks") a.merge_chunks = ToInt(arg, value());
+    else if (arg == "--region-task") a.region_task = ToInt(arg, value());
+    else if (arg == "--region-tasks") a.region_tasks = ToInt(arg, value());
+    else if (arg == "--retries") a.retries = ToInt(arg, value());
+    else if (arg == "--merge-parts") a.merge_parts = ToInt(arg, value());
     else if (arg.rfind("-", 0) == 0) {
       throw UsageError("unknown option '" + arg + "' (viewtour --help lists them)");
     } else if (a.command == "slurm-script" && a.script_dir.empty()) {
@@ -428,8 +433,12 @@ int Main(int argc, char** argv) {
   std::vector<std::string> stages = PlanStages(catalog, a.until);
   if (a.command == "exec-stage") {
     Engine engine(p, catalog, stages);
-    return ExecStage(engine, a.dataset, a.stage, Forced(a, a.stage),
-                     a.threads, a.chunk, a.chunks, a.merge_chunks);
+    ExecStageRequest req;
+    req.dataset = a.dataset, req.stage = a.stage, req.force = Forced(a, a.stage);
+    req.threads = a.threads, req.chunk = a.chunk, req.chunks = a.chunks;
+    req.merge_chunks = a.merge_chunks, req.region_task = a.region_task;
+    req.region_tasks = a.region_tasks, req.retries = a.retries, req.merge_parts = a.merge_parts;
+    return ExecStage(engine, req);
   }
   std::vector<std::string> datasets = SelectedDatasets(p, a);
   if (a.command == "validate") {
@@ -447,7 +456,20 @@ int Main(int argc, char** argv) {
     SlurmPlan plan = WriteSlurmScripts(engine, datasets, a.force, a.script_dir, a.stages_dir);
     for (const auto& l : plan.skipped_lines) std::printf("%s\n", l.c_str());
     for (const auto& j : plan.jobs) {
-      std::printf("%s %s: %s/%s (%s)\n", j.dataset.c_str(), j.stage.c_str(), plan.dir.c_str(),
+      // "demo optimize regions [3 tasks; after demo.graph; cpus 1, mem 2G]: DIR/... (why)"
+      std::string detail;
+      if (j.tasks > 1) detail += std::to_string(j.tasks) + " tasks";
+      if (!j.after.empty()) {
+        std::string after;
+        for (const auto& dep : j.after) {
+          after += (after.empty() ? "" : ", ") + dep;
+        }
+        detail += (detail.empty() ? "" : "; ") + after;
+      }
+      if (!j.resources.empty()) detail += (detail.empty() ? "" : "; ") + j.resources;
+      std::printf("%s %s%s%s: %s/%s (%s)\n", j.dataset.c_str(), j.stage.c_str(),
+                  j.kind == "stage" ? "" : (" " + j.kind).c_str(),
+                  detail.empty() ? "" : (" [" + detail + "]").c_str(), plan.dir.c_str(),
                   j.script.c_str(), j.reason.c_str());
     }
     std::printf("viewtour: %zu job scripts; submit them with %s/submit.sh\n", plan.jobs.size(),

@@ -39,16 +39,20 @@ std::string StageForRole(const std::string& role) {
 
 SlurmStageSettings SlurmSettings::For(const std::string& stage_name) const {
   SlurmStageSettings s = defaults;
-  auto it = stage.find(stage_name);
-  if (it == stage.end()) return s;
-  const auto& o = it->second;
-  if (o.partition) s.partition = o.partition;
-  if (o.account) s.account = o.account;
-  if (o.time) s.time = o.time;
-  if (o.mem) s.mem = o.mem;
-  if (o.qos) s.qos = o.qos;
-  if (o.cpus) s.cpus = o.cpus;
-  if (!o.extra_args.empty()) s.extra_args = o.extra_args;
+  auto overlay = [&](const std::string& name) {
+    auto it = stage.find(name);
+    if (it == stage.end()) return;
+    const auto& o = it->second;
+    if (o.partition) s.partition = o.partition;
+    if (o.account) s.account = o.account;
+    if (o.time) s.time = o.time;
+    if (o.mem) s.mem = o.mem;
+    if (o.qos) s.qos = o.qos;
+    if (o.cpus) s.cpus = o.cpus;
+    if (!o.extra_args.empty()) s.extra_args = o.extra_args;
+  };
+  if (stage_name == "optimize_region") overlay("optimize");
+  overlay(stage_name);
   return s;
 }
 
@@ -155,15 +159,20 @@ struct Parser {
         for (const auto& a : kv.second) s.extra_args.push_back(String(a, p));
       } else if (allow_nested && k == "visibility_chunks") {
         all->visibility_chunks = Int(kv.second, p, 1);
+      } else if (allow_nested && k == "optimize_tasks") {
+        all->optimize_tasks = Int(kv.second, p, 0);
+      } else if (allow_nested && k == "optimize_retries") {
+        all->optimize_retries = Int(kv.second, p, 0);
       } else if (allow_nested && k == "poll_seconds") {
         all->poll_seconds = Int(kv.second, p, 1);
       } else if (allow_nested && k == "stages") {
         RequireMap(kv.second, p);
         for (const auto& st : kv.second) {
           std::string name = st.first.Scalar();
-          if (std::find(StageOrder().begin(), StageOrder().end(), name) == StageOrder().end()) {
+          if (std::find(StageOrder().begin(), StageOrder().end(), name) == StageOrder().end() &&
+              name != "optimize_region") {
             Fail(st.first, p + "." + name, "unknown stage, expected one of surface, viewpoints, "
-                                           "visibility, graph, optimize, export");
+                                           "visibility, graph, optimize, optimize_region, export");
           }
           all->stage[name] = SlurmStage(st.second, p + "." + name, false, nullptr);
         }
@@ -171,7 +180,9 @@ struct Parser {
         Fail(kv.first, p,
              std::string("unknown key, expected partition, account, time, cpus, mem, qos, "
                          "extra_args") +
-                 (allow_nested ? ", visibility_chunks, poll_seconds or stages" : ""));
+                 (allow_nested ? ", visibility_chunks, optimize_tasks, optimize_retries, "
+                                 "poll_seconds or stages"
+                               : ""));
       }
     }
     return s;
@@ -263,8 +274,25 @@ void ApplySet(Pipeline& p, const std::string& set) {
       if (!value.is_number_integer() || value.get<int>() < 1) bad("expected an integer >= 1");
       p.jobs = value.get<int>();
     } else {
-      bad("expected executor.type or executor.jobs");
+      bad("expected executor.type, executor.jobs or executor.slurm.KEY");
     }
+    return;
+  }
+  if (parts.size() == 3 && parts[0] == "executor" && parts[1] == "slurm") {
+    int min = parts[2] == "poll_seconds" || parts[2] == "visibility_chunks" ? 1 : 0;
+    int* target = parts[2] == "optimize_tasks"     ? &p.slurm.optimize_tasks
+                  : parts[2] == "optimize_retries" ? &p.slurm.optimize_retries
+                  : parts[2] == "visibility_chunks" ? &p.slurm.visibility_chunks
+                  : parts[2] == "poll_seconds"      ? &p.slurm.poll_seconds
+                                                    : nullptr;
+    if (!target) {
+      bad("expected executor.slurm.optimize_tasks, optimize_retries, visibility_chunks or "
+          "poll_seconds");
+    }
+    if (!value.is_number_integer() || value.get<long long>() < min) {
+      bad("expected an integer >= " + std::to_string(min));
+    }
+    *target = value.get<int>();
     return;
   }
   if (parts.size() == 2 && (parts[0] == "camera" || parts[0] == "drone" || IsStage(parts[0]))) {

@@ -48,9 +48,15 @@ struct SlurmStageSettings {
 
 struct SlurmSettings {
   SlurmStageSettings defaults;
-  std::map<std::string, SlurmStageSettings> stage;  // per-stage overrides of the defaults
+  // Per-stage overrides of the defaults; also "optimize_region", the region tasks of a
+  // decomposed optimize (over the optimize settings).
+  std::map<std::string, SlurmStageSettings> stage;
   int visibility_chunks = 1;                        // >1: chunk array job + merge job
+  int optimize_tasks = 1;  // >1: optimize as an array of region tasks + a merge job (0, 1: one job)
+  int optimize_retries = 1;  // a failed region task reruns alone this many times in its job
   int poll_seconds = 5;                             // --wait polling interval
+  // The settings of a stage's jobs: defaults, then stage[name]; "optimize_region": defaults,
+  // stage["optimize"], stage["optimize_region"].
   SlurmStageSettings For(const std::string& stage_name) const;
 };
 

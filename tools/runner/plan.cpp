@@ -228,6 +228,12 @@ Invocation Resolve(const Pipeline& p, const Dataset& d, const StageDescription& 
   auto apply = [&](const OptionBlock& block, bool shared) {
     for (const auto& [name, sv] : block) {
       auto it = desc.options.find(name);
+      if (!shared && it != desc.options.end() && (name == "region_task" || name == "merge_parts")) {
+        // The Slurm executor's region tasks and merge (executor.slurm.optimize_tasks).
+        errors->push_back(sv.where + ": " + sv.key_path +
+                          ": is set by the runner (executor.slurm.optimize_tasks), remove it");
+        continue;
+      }
       if (it == desc.options.end()) {
         if (shared) continue;  // camera and drone keys go only to the stages declaring them
         bool is_path = std::any_of(desc.inputs.begin(), desc.inputs.end(),

@@ -509,4 +509,201 @@ TEST_F(RunnerTest, MeshFoldersGlobsAndListsAreOneDatasetKeyedByEveryFile) {
   EXPECT_NE(v.out.find("matches no file"), std::string::npos) << v.out;
 }
 
+// Issue 15: optimize decomposed into regions runs as an array job of region tasks + a merge job.
+TEST_F(RunnerTest, SlurmScriptFansOptimizeOutIntoRegionTasksAndAMergeJob) {
+  WritePipeline("  - {name: a, mesh: meshes/a.obj}\n  - {name: b, mesh: meshes/b.obj}\n",
+                "executor:\n  slurm:\n    cpus: 2\n    optimize_tasks: 3\n    stages:\n"
+                "      optimize: {mem: 8G, time: \"00:30:00\"}\n"
+                "      optimize_region: {mem: 2G, cpus: 1}\n");
+  Result r = Viewtour("slurm-script jobs");
+  ASSERT_EQ(r.rc, 0) << r.out;
+  EXPECT_FALSE(fs::exists(dir_ / "jobs" / "a+1.optimize.sbatch"));
+  std::string regions = Read(dir_ / "jobs" / "a+1.optimize.regions.sbatch");
+  EXPECT_NE(regions.find("#SBATCH --array=0-5\n"), std::string::npos) << regions;  // 2 x 3
+  EXPECT_NE(regions.find("#SBATCH --cpus-per-task=1\n"), std::string::npos) << regions;
+  EXPECT_NE(regions.find("#SBATCH --mem=2G\n"), std::string::npos) << regions;
+  EXPECT_NE(regions.find("#SBATCH --time=00:30:00\n"), std::string::npos) << regions;  // optimize's
+  EXPECT_NE(regions.find("dataset=${datasets[$((task / 3))]}"), std::string::npos) << regions;
+  EXPECT_NE(regions.find("--stage optimize --threads \"${SLURM_CPUS_PER_TASK:-0}\" --region-task "
+                         "$((task % 3)) --region-tasks 3 --retries 1"),
+            std::string::npos)
+      << regions;
+  std::string merge = Read(dir_ / "jobs" / "a+1.optimize.merge.sbatch");
+  EXPECT_NE(merge.find("#SBATCH --array=0-1\n"), std::string::npos) << merge;  // one per dataset
+  EXPECT_NE(merge.find("#SBATCH --cpus-per-task=2\n"), std::string::npos) << merge;
+  EXPECT_NE(merge.find("#SBATCH --mem=8G\n"), std::string::npos) << merge;
+  EXPECT_NE(merge.find("dataset=${datasets[$((task / 1))]}"), std::string::npos) << merge;
+  EXPECT_NE(merge.find("--merge-parts 3\n"), std::string::npos) << merge;
+  EXPECT_EQ(merge.find("--region-task"), std::string::npos) << merge;
+  std::string submit = Read(dir_ / "jobs" / "submit.sh");
+  // The region tasks wait for every upstream task (they do not line up with the datasets).
+  EXPECT_NE(submit.find("j_a_1_optimize_regions=$(sbatch --parsable --kill-on-invalid-dep=yes "
+                        "--dependency=afterok:${j_a_1_viewpoints%%;*}:${j_a_1_visibility%%;*}:"
+                        "${j_a_1_graph%%;*} a+1.optimize.regions.sbatch)"),
+            std::string::npos)
+      << submit;
+  EXPECT_NE(submit.find("j_a_1_optimize_merge=$(sbatch --parsable --kill-on-invalid-dep=yes "
+                        "--dependency=afterok:${j_a_1_optimize_regions%%;*} a+1.optimize.merge.sbatch)"),
+            std::string::npos)
+      << submit;
+  EXPECT_NE(submit.find("aftercorr:${j_a_1_surface%%;*}:${j_a_1_viewpoints%%;*}:${j_a_1_graph%%;*}:"
+                        "${j_a_1_optimize_merge%%;*}:"),
+            std::string::npos)
+      << submit;  // export: dataset i's merge task
+  EXPECT_NE(submit.find("echo b optimize regions \"${j_a_1_optimize_regions%%;*}\""),
+            std::string::npos)
+      << submit;
+  EXPECT_NE(submit.find("echo b optimize merge \"${j_a_1_optimize_merge%%;*}_1\""),
+            std::string::npos)
+      << submit;
+  EXPECT_NE(r.out.find("a+1 optimize regions [6 tasks; afterok:j_a_1_viewpoints, "
+                       "afterok:j_a_1_visibility, afterok:j_a_1_graph; cpus 1, mem 2G, "
+                       "time 00:30:00]: "),
+            std::string::npos)
+      << r.out;
+  EXPECT_NE(r.out.find("a+1 optimize merge [2 tasks; afterok:j_a_1_optimize_regions; cpus 2, "
+                       "mem 8G, time 00:30:00]: "),
+            std::string::npos)
+      << r.out;
+  // A lone dataset: an array of 3 region tasks and a plain merge job.
+  Result one = Viewtour("slurm-script jobs1 --datasets a");
+  ASSERT_EQ(one.rc, 0) << one.out;
+  EXPECT_NE(Read(dir_ / "jobs1" / "a.optimize.regions.sbatch").find("#SBATCH --array=0-2\n"),
+            std::string::npos);
+  EXPECT_EQ(Read(dir_ / "jobs1" / "a.optimize.merge.sbatch").find("--array"), std::string::npos);
+  // regions: 2 needs only 2 tasks; regions: 1 (monolithic) keeps one optimize job.
+  ASSERT_EQ(Viewtour("slurm-script jobs2 --set optimize.regions=2").rc, 0);
+  EXPECT_NE(Read(dir_ / "jobs2" / "a+1.optimize.regions.sbatch").find("--region-tasks 2 "),
+            std::string::npos);
+  ASSERT_EQ(Viewtour("slurm-script jobs3 --set optimize.regions=1").rc, 0);
+  EXPECT_TRUE(fs::exists(dir_ / "jobs3" / "a+1.optimize.sbatch"));
+  EXPECT_FALSE(fs::exists(dir_ / "jobs3" / "a+1.optimize.regions.sbatch"));
+  // optimize_tasks 1 (--set) is one job as before; the cache keys never see the executor.
+  ASSERT_EQ(Viewtour("slurm-script jobs4 --set executor.slurm.optimize_tasks=1").rc, 0);
+  EXPECT_TRUE(fs::exists(dir_ / "jobs4" / "a+1.optimize.sbatch"));
+  std::string plain = Read(dir_ / "jobs4" / "a+1.optimize.sbatch");
+  EXPECT_NE(plain.find("#SBATCH --mem=8G\n"), std::string::npos) << plain;
+}
+
+TEST_F(RunnerTest, RegionTaskSettingsAreCheckedWithFileAndLine) {
+  auto expect_error = [&](const std::string& extra, const std::string& text) {
+    WritePipeline("  - {name: a, mesh: meshes/a.obj}\n", extra);
+    Result v = Viewtour("validate");
+    EXPECT_EQ(v.rc, 3) << v.out;
+    EXPECT_NE(v.out.find(text), std::string::npos) << v.out;
+  };
+  expect_error("executor:\n  slurm:\n    optimize_tasks: -1\n",
+               "pipeline.yaml:11: executor.slurm.optimize_tasks: expected an integer >= 0");
+  expect_error("executor:\n  slurm:\n    optimize_retries: two\n",
+               "pipeline.yaml:11: executor.slurm.optimize_retries: expected an integer >= 0");
+  expect_error("executor:\n  slurm:\n    stages:\n      optimize_regoin: {mem: 2G}\n",
+               "pipeline.yaml:12: executor.slurm.stages.optimize_regoin: unknown stage, expected "
+               "one of surface, viewpoints, visibility, graph, optimize, optimize_region, export");
+  expect_error("executor:\n  slurm:\n    stages:\n      optimize_region: {memory: 2G}\n",
+               "pipeline.yaml:12: executor.slurm.stages.optimize_region.memory: unknown key");
+  expect_error("executor:\n  slurm:\n    stages:\n      optimize_region: {cpus: 0}\n",
+               "pipeline.yaml:12: executor.slurm.stages.optimize_region.cpus: expected an integer >= 1");
+  WritePipeline("  - {name: a, mesh: meshes/a.obj, optimize: {region_task: 0/2}}\n");
+  Result v = Viewtour("validate");
+  EXPECT_EQ(v.rc, 3) << v.out;
+  EXPECT_NE(v.out.find("pipeline.yaml:6: datasets[0].optimize.region_task: is set by the runner"),
+            std::string::npos)
+      << v.out;
+  WritePipeline("  - {name: a, mesh: meshes/a.obj}\n");
+  Result bad_set = Viewtour("validate --set executor.slurm.optimize_tasks=many");
+  EXPECT_EQ(bad_set.rc, 2) << bad_set.out;
+  EXPECT_NE(bad_set.out.find("expected an integer >= 0"), std::string::npos) << bad_set.out;
+  EXPECT_EQ(Viewtour("validate --set executor.slurm.optimize_tasks=4").rc, 0);
+}
+
+// What the Slurm jobs run, without Slurm: the region tasks, then the merge, give the local
+// run's cache key and bytes; a failed task is rerun alone; a merge lacking a part refuses.
+TEST_F(RunnerTest, RegionTasksAndMergeEqualTheLocalRunAndAFailedTaskIsRetriedAlone) {
+  WritePipeline("  - {name: a, mesh: meshes/a.obj}\n", "executor:\n  slurm:\n    optimize_tasks: 3\n");
+  ASSERT_EQ(Viewtour("run --set workdir=local").rc, 0);
+  ASSERT_EQ(Viewtour("run --until visibility").rc, 0);
+  ASSERT_EQ(Viewtour("run --until graph").rc, 0);
+  const std::string exec = "exec-stage pipeline.yaml --dataset a --stage optimize ";
+  const std::string fault = "FAKE_STAGE_FAIL_ONCE=" + (dir_ / "fault1").string() +
+                            " FAKE_STAGE_FAIL_TASK=1/3";
+  for (int i = 0; i < 3; ++i) {
+    Result t = Viewtour(exec + "--region-task " + std::to_string(i) + " --region-tasks 3 --retries 1",
+                        fault);
+    ASSERT_EQ(t.rc, 0) << t.out;
+    if (i == 1) {
+      EXPECT_NE(t.out.find("a optimize region task 1/3 attempt 1 of 2 failed (exit 1: "
+                           "viewtour-optimize: error: injected fault in region task 1/3); "
+                           "rerunning this task alone"),
+                std::string::npos)
+          << t.out;
+      EXPECT_NE(t.out.find("a optimize region task 1/3 done in"), std::string::npos) << t.out;
+    }
+  }
+  EXPECT_TRUE(fs::exists(dir_ / "fault1"));  // the fault did fire
+  EXPECT_FALSE(fs::exists(dir_ / "work" / "runs" / "a" / "optimize.failed"));
+  EXPECT_TRUE(Entries("optimize").empty());  // parts only, nothing promoted yet
+  Result m = Viewtour(exec + "--merge-parts 3");
+  ASSERT_EQ(m.rc, 0) << m.out;
+  EXPECT_NE(m.out.find("a optimize ran (merged 3 region tasks)"), std::string::npos) << m.out;
+  fs::path local = dir_ / "local" / "runs" / "a" / "optimize", slurm = dir_ / "work" / "runs" / "a" / "optimize";
+  EXPECT_EQ(fs::read_symlink(local).filename(), fs::read_symlink(slurm).filename());
+  EXPECT_EQ(Read(local / "solution.h5"), Read(slurm / "solution.h5"));
+  std::string log = Read(slurm / "log.txt");
+  EXPECT_NE(log.find("# region task 1/3"), std::string::npos) << log;
+  EXPECT_NE(log.find("injected fault in region task 1/3"), std::string::npos) << log;
+  EXPECT_NE(log.find("attempt 2 of 2"), std::string::npos) << log;
+  for (const auto& e : fs::directory_iterator(dir_ / "work" / "cache" / "optimize")) {
+    EXPECT_NE(e.path().filename().string().rfind(".chunks-", 0), 0u) << e.path();  // removed
+  }
+  Result after = Viewtour("run");
+  EXPECT_EQ(after.word["a/optimize"], "skipped") << after.out;
+  EXPECT_NE(after.out.find("a            optimize    skipped  (up to date)"), std::string::npos)
+      << after.out;
+
+  // Without retries the failure is recorded; the merge then refuses, naming the missing part.
+  ASSERT_EQ(Viewtour("run --until graph --set optimize.seed=5").rc, 0);  // all upstream built
+  const std::string exec5 = "exec-stage pipeline.yaml --set optimize.seed=5 --dataset a --stage optimize ";
+  const std::string fault2 = "FAKE_STAGE_FAIL_ONCE=" + (dir_ / "fault2").string() +
+                             " FAKE_STAGE_FAIL_TASK=1/3";
+  ASSERT_EQ(Viewtour(exec5 + "--region-task 0 --region-tasks 3", fault2).rc, 0);
+  Result failed = Viewtour(exec5 + "--region-task 1 --region-tasks 3 --retries 0", fault2);
+  EXPECT_EQ(failed.rc, 1) << failed.out;
+  EXPECT_NE(failed.out.find("a optimize region task 1/3 FAILED after 1 attempt (exit 1: "),
+            std::string::npos)
+      << failed.out;
+  EXPECT_TRUE(fs::exists(dir_ / "work" / "runs" / "a" / "optimize.failed"));
+  ASSERT_EQ(Viewtour(exec5 + "--region-task 2 --region-tasks 3", fault2).rc, 0);
+  Result partial = Viewtour(exec5 + "--merge-parts 3");
+  EXPECT_EQ(partial.rc, 3) << partial.out;
+  EXPECT_NE(partial.out.find("a optimize merge FAILED (optimize merge: part 1 of 3 is missing ("),
+            std::string::npos)
+      << partial.out;
+  EXPECT_NE(partial.out.find("part-1-of-3.h5): region task 1/3 did not finish"), std::string::npos)
+      << partial.out;
+  EXPECT_EQ(Entries("optimize").size(), 1u);  // only seed 1's
+  Result st = Viewtour("status --set optimize.seed=5");
+  EXPECT_NE(st.out.find("optimize    failed     exit 3: optimize merge: part 1 of 3 is missing"),
+            std::string::npos)
+      << st.out;
+  // A part the stage refuses (region 0 twice): its exit 3 and error line are passed on.
+  fs::path chunks;
+  for (const auto& e : fs::directory_iterator(dir_ / "work" / "cache" / "optimize")) {
+    if (e.path().filename().string().rfind(".chunks-", 0) == 0) chunks = e.path();
+  }
+  ASSERT_FALSE(chunks.empty());
+  fs::copy_file(chunks / "part-0-of-3.h5", chunks / "part-1-of-3.h5");
+  Result twice = Viewtour(exec5 + "--merge-parts 3");
+  EXPECT_EQ(twice.rc, 3) << twice.out;
+  EXPECT_NE(twice.out.find("part-1-of-3.h5: region 0 twice"), std::string::npos) << twice.out;
+  EXPECT_EQ(Entries("optimize").size(), 1u);
+  // The rerun of the missing task alone completes it.
+  ASSERT_EQ(Viewtour(exec5 + "--region-task 1 --region-tasks 3").rc, 0);
+  ASSERT_EQ(Viewtour(exec5 + "--merge-parts 3").rc, 0);
+  EXPECT_EQ(Entries("optimize").size(), 2u);
+  EXPECT_FALSE(fs::exists(dir_ / "work" / "runs" / "a" / "optimize.failed"));
+  // Bad requests are usage errors.
+  EXPECT_EQ(Viewtour(exec + "--region-task 3 --region-tasks 3").rc, 2);
+  EXPECT_EQ(Viewtour("exec-stage pipeline.yaml --dataset a --stage graph --merge-parts 2").rc, 2);
+}
+
 }  // namespace

@@ -54,6 +54,42 @@ bool UsesChunks(Engine& engine, const std::string& stage) {
   return opts.count("range_start") && opts.count("range_size") && opts.count("merge");
 }
 
+// Region tasks per dataset of a decomposed optimize for these datasets (sharing its jobs), 1 for
+// one plain job: executor.slurm.optimize_tasks when the stage declares region_task and
+// merge_parts, capped by the region count when every dataset names one (`regions: N`); datasets
+// that all run monolithic (`regions: 1`) keep one job.
+int RegionTasks(Engine& engine, const std::vector<std::string>& datasets) {
+  const Pipeline& p = engine.pipeline();
+  if (p.slurm.optimize_tasks <= 1) return 1;
+  const StageDescription& desc = engine.catalog().Get("optimize");
+  if (!desc.options.count("region_task") || !desc.options.count("merge_parts")) return 1;
+  long long most = 0;
+  bool any_auto = false;
+  for (const auto& name : datasets) {
+    std::vector<std::string> errors;
+    Invocation inv = Resolve(p, engine.FindDataset(name), desc, engine.stages(), &errors);
+    nlohmann::json r = inv.key_options.contains("regions") ? inv.key_options["regions"]
+                                                           : nlohmann::json(0);
+    long long n = r.is_number_integer() ? r.get<long long>() : 0;
+    if (n <= 0) any_auto = true;
+    most = std::max(most, n);
+  }
+  if (any_auto) return p.slurm.optimize_tasks;
+  return static_cast<int>(std::min<long long>(p.slurm.optimize_tasks, std::max(1LL, most)));
+}
+
+std::string Resources(const SlurmStageSettings& st) {
+  std::string r;
+  auto add = [&](const std::string& what, const std::string& v) {
+    r += (r.empty() ? "" : ", ") + what + " " + v;
+  };
+  if (st.partition) add("partition", *st.partition);
+  if (st.cpus) add("cpus", std::to_string(*st.cpus));
+  if (st.mem) add("mem", *st.mem);
+  if (st.time) add("time", *st.time);
+  return r;
+}
+
 }  // namespace
 
 SlurmPlan WriteSlurmScripts(Engine& engine, const std::vector<std::string>& datasets,
@@ -111,12 +147,15 @@ SlurmPlan WriteSlurmScripts(Engine& engine, const std::vector<std::string>& data
     const bool array = members.size() > 1;
     const std::string tag = array ? members.front() + "+" + std::to_string(members.size() - 1) : members.front();
     std::set<std::string> in_group(stages.begin(), stages.end());
+    const int region_tasks = in_group.count("optimize") ? RegionTasks(engine, members) : 1;
+    auto fans_out = [&](const std::string& s) {  // an array of parts + a merge job
+      return UsesChunks(engine, s) || (s == "optimize" && region_tasks > 1);
+    };
     for (const auto& stage : stages) {
-      SlurmStageSettings st = p.slurm.For(stage);
       std::vector<std::string> after;  // "afterok:var" or "aftercorr:var"
       for (const auto& in : engine.catalog().Get(stage).inputs) {
         if (in.producer.empty() || !in_group.count(in.producer)) continue;
-        bool chunked_up = UsesChunks(engine, in.producer);
+        bool chunked_up = fans_out(in.producer);
         after.push_back(std::string(array ? "aftercorr:" : "afterok:") +
                         VarName(tag, in.producer, chunked_up ? "merge" : "stage"));
       }
@@ -127,10 +166,12 @@ SlurmPlan WriteSlurmScripts(Engine& engine, const std::vector<std::string>& data
       if (forced(stage)) common += " --force " + stage;
       common += " --threads \"${SLURM_CPUS_PER_TASK:-0}\"";
       auto write_job = [&](const std::string& kind, const std::string& command,
-                           const std::vector<std::string>& deps, int tasks, int per_dataset) {
+                           const std::vector<std::string>& deps, int tasks, int per_dataset,
+                           const SlurmStageSettings& st) {
         SlurmJob job;
         job.dataset = tag, job.datasets = members, job.stage = stage, job.kind = kind;
         job.after = deps, job.tasks = tasks, job.per_dataset = per_dataset;
+        job.resources = Resources(st);
         job.var = VarName(tag, stage, kind);
         job.script = tag + "." + stage + (kind == "stage" ? "" : "." + kind) + ".sbatch";
         job.reason = reason_of[members.front() + "/" + stage];
@@ -163,17 +204,28 @@ SlurmPlan WriteSlurmScripts(Engine& engine, const std::vector<std::string>& data
         plan.jobs.push_back(job);
       };
       const int k = static_cast<int>(members.size());
+      const SlurmStageSettings st = p.slurm.For(stage);
+      // Chunk and region tasks cannot line up with the per-dataset upstream tasks: they wait
+      // for all of them.
+      std::vector<std::string> all_after;
+      for (auto a : after) all_after.push_back("afterok:" + a.substr(a.find(':') + 1));
       if (UsesChunks(engine, stage)) {
         int c = p.slurm.visibility_chunks;
-        // Chunk tasks cannot line up with the per-dataset upstream tasks: wait for all of them.
-        std::vector<std::string> chunk_after;
-        for (auto a : after) chunk_after.push_back("afterok:" + a.substr(a.find(':') + 1));
         write_job("chunks", common + " --chunk $((task % " + std::to_string(c) + ")) --chunks " +
-                                std::to_string(c), chunk_after, k * c, c);
+                                std::to_string(c), all_after, k * c, c, st);
         write_job("merge", common + " --merge-chunks " + std::to_string(c),
-                  {"afterok:" + VarName(tag, stage, "chunks")}, array ? k : 1, 1);
+                  {"afterok:" + VarName(tag, stage, "chunks")}, array ? k : 1, 1, st);
+      } else if (stage == "optimize" && region_tasks > 1) {
+        // Task d*T + i solves the regions r % T == i of dataset d into a part file; the merge
+        // (afterok on the whole array) stitches them and promotes the entry.
+        const std::string t = std::to_string(region_tasks);
+        write_job("regions", common + " --region-task $((task % " + t + ")) --region-tasks " + t +
+                                 " --retries " + std::to_string(p.slurm.optimize_retries),
+                  all_after, k * region_tasks, region_tasks, p.slurm.For("optimize_region"));
+        write_job("merge", common + " --merge-parts " + t,
+                  {"afterok:" + VarName(tag, stage, "regions")}, array ? k : 1, 1, st);
       } else {
-        write_job("stage", common, after, array ? k : 1, 1);
+        write_job("stage", common, after, array ? k : 1, 1, st);
       }
     }
   }
@@ -197,8 +249,8 @@ SlurmPlan WriteSlurmScripts(Engine& engine, const std::vector<std::string>& data
     for (size_t i = 0; i < job.datasets.size(); ++i) {
       std::string id = "${" + job.var + "%%;*}";
       if (job.tasks > 1) {
-        // The dataset's task (for chunks: its first chunk's task; the array id covers all).
-        id += job.kind == "chunks" ? "" : "_" + std::to_string(i);
+        // The dataset's task (for chunks and regions: the array id, covering all its tasks).
+        id += job.kind == "chunks" || job.kind == "regions" ? "" : "_" + std::to_string(i);
       }
       sh << "echo " << job.datasets[i] << " " << job.stage << " " << job.kind << " \"" << id
          << "\"\n";
@@ -287,13 +339,162 @@ int SubmitAndMaybeWait(Engine& engine, const SlurmPlan& plan, bool wait) {
   return status;
 }
 
-int ExecStage(Engine& engine, const std::string& dataset, const std::string& stage, bool force,
-              int threads, int chunk, int chunks, int merge_chunks) {
+namespace {
+
+std::string PartName(int task, int tasks) {
+  return "part-" + std::to_string(task) + "-of-" + std::to_string(tasks);
+}
+
+void AppendText(const std::string& path, const std::string& text) {
+  std::ofstream(path, std::ios::app) << text;
+}
+
+std::string CommandLine(const std::vector<std::string>& argv) {
+  std::string line;
+  for (const auto& a : argv) line += (line.empty() ? "" : " ") + ShellQuote(a);
+  return line;
+}
+
+// One region task of a decomposed optimize: solves the regions r % tasks == task into
+// .chunks-<key>/part-<task>-of-<tasks>.h5. A failed attempt (exit status, signal, or no part
+// written) is rerun alone, `retries` times, in the same job; only the last failure is recorded.
+int ExecRegionTask(Engine& engine, const Dataset& d, const StageState& s,
+                   const ExecStageRequest& req, const fs::path& chunk_dir) {
+  const int task = req.region_task, tasks = req.region_tasks;
+  const std::string what = "region task " + std::to_string(task) + "/" + std::to_string(tasks);
+  const fs::path out = chunk_dir / (PartName(task, tasks) + ".h5");
+  const std::string log = (chunk_dir / (PartName(task, tasks) + ".log")).string();
+  std::error_code ec;
+  fs::remove(log, ec);
+  ExecOptions opt;
+  opt.threads = req.threads;
+  opt.extra = {"--region_task", std::to_string(task) + "/" + std::to_string(tasks)};
+  const std::vector<std::string> argv = engine.StageArgv(d, req.stage, out.string(), opt);
+  const int attempts = 1 + std::max(0, req.retries);
+  auto t0 = std::chrono::steady_clock::now();
+  for (int attempt = 1;; ++attempt) {
+    AppendText(log, "# viewtour: dataset " + d.name + ", stage " + req.stage + ", key " + s.key +
+                        ", " + what + ", attempt " + std::to_string(attempt) + " of " +
+                        std::to_string(attempts) + "\n# " + CommandLine(argv) + "\n");
+    ProcessResult r = RunToLog(argv, log, chunk_dir.string());
+    if (r.exit_code == 0 && fs::exists(out, ec)) {
+      double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      std::printf("%s %s %s done in %.1f s%s\n", d.name.c_str(), req.stage.c_str(), what.c_str(),
+                  seconds,
+                  attempt > 1 ? (", attempt " + std::to_string(attempt)).c_str() : "");
+      return 0;
+    }
+    std::string problem = r.signal ? "killed by signal " + std::to_string(r.signal)
+                          : r.exit_code != 0 ? "exit " + std::to_string(r.exit_code)
+                                             : "exit 0 but no part written";
+    std::string line = ErrorLine(log);
+    fs::remove(out, ec);
+    if (attempt >= attempts) {
+      std::string kept = engine.RecordFailure(d, req.stage, s, log, r.exit_code ? r.exit_code : 1,
+                                              what + ": " + line);
+      std::fprintf(stderr, "%s %s %s FAILED after %d attempt%s (%s: %s) log %s\n", d.name.c_str(),
+                   req.stage.c_str(), what.c_str(), attempts, attempts > 1 ? "s" : "",
+                   problem.c_str(), line.c_str(), kept.c_str());
+      return 1;
+    }
+    std::string note = d.name + " " + req.stage + " " + what + " attempt " +
+                       std::to_string(attempt) + " of " + std::to_string(attempts) + " failed (" +
+                       problem + ": " + line + "); rerunning this task alone";
+    AppendText(log, "# viewtour: " + note + "\n");
+    std::printf("%s\n", note.c_str());
+    std::fflush(stdout);
+  }
+}
+
+// The merge job of a decomposed optimize: every part of the `tasks` region tasks must be there
+// (else exit 3 naming the missing one, nothing promoted); the stage stitches them
+// (--merge_parts, refusing parts of other inputs or regions missing or twice) and the entry is
+// promoted like any stage's. Its log.txt holds every task's log, then the merge's.
+int ExecMergeParts(Engine& engine, const Dataset& d, const ExecStageRequest& req,
+                   const fs::path& chunk_dir) {
+  const int tasks = req.merge_parts;
+  FileLock lock((fs::path(engine.StageDir(req.stage)) / (".lock-" + engine.State(d, req.stage).key)).string());
+  engine.Invalidate(d, req.stage);
+  StageState s = engine.State(d, req.stage);  // another merge may have promoted it meanwhile
+  if (s.entry_ok && !req.force) {
+    std::printf("%s %s skipped (up to date)\n", d.name.c_str(), req.stage.c_str());
+    return 0;
+  }
+  std::string tmp = engine.NewTempDir(req.stage, s.key);
+  std::string log = (fs::path(tmp) / "log.txt").string();
+  AppendText(log, "# viewtour: dataset " + d.name + ", stage " + req.stage + ", key " + s.key +
+                      ", merge of " + std::to_string(tasks) + " region tasks\n");
+  std::string list, missing;
+  for (int i = 0; i < tasks; ++i) {
+    fs::path part = chunk_dir / (PartName(i, tasks) + ".h5");
+    std::ifstream task_log(chunk_dir / (PartName(i, tasks) + ".log"));
+    if (task_log) {
+      std::ostringstream text;
+      text << task_log.rdbuf();
+      AppendText(log, "# region task " + std::to_string(i) + "/" + std::to_string(tasks) +
+                          "\n" + text.str() + "\n");
+    }
+    std::error_code ec;
+    if (!fs::exists(part, ec) && missing.empty()) {
+      missing = "optimize merge: part " + std::to_string(i) + " of " + std::to_string(tasks) +
+                " is missing (" + part.string() + "): region task " + std::to_string(i) + "/" +
+                std::to_string(tasks) + " did not finish; expected every region task's part";
+    }
+    list += (list.empty() ? "" : ",") + part.string();
+  }
+  std::error_code ec;
+  if (!missing.empty()) {
+    AppendText(log, "viewtour: error: " + missing + "\n");
+    std::string kept = engine.RecordFailure(d, req.stage, s, log, kExitBadInput, missing);
+    fs::remove_all(tmp, ec);
+    std::fprintf(stderr, "%s %s merge FAILED (%s) log %s\n", d.name.c_str(), req.stage.c_str(),
+                 missing.c_str(), kept.c_str());
+    return kExitBadInput;
+  }
+  ExecOptions opt;
+  opt.threads = req.threads;
+  opt.extra = {"--merge_parts", list};
+  std::vector<std::string> argv =
+      engine.StageArgv(d, req.stage, (fs::path(tmp) / OutputName(req.stage)).string(), opt);
+  AppendText(log, "# merge\n# " + CommandLine(argv) + "\n");
+  auto t0 = std::chrono::steady_clock::now();
+  ProcessResult r = RunToLog(argv, log, tmp);
+  double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (r.exit_code != 0 || !fs::exists(fs::path(tmp) / OutputName(req.stage), ec)) {
+    std::string line = ErrorLine(log);
+    std::string kept = engine.RecordFailure(d, req.stage, s, log, r.exit_code ? r.exit_code : 1, line);
+    fs::remove_all(tmp, ec);
+    std::fprintf(stderr, "%s %s merge FAILED (exit %d: %s) log %s\n", d.name.c_str(),
+                 req.stage.c_str(), r.exit_code, line.c_str(), kept.c_str());
+    return r.exit_code == kExitBadInput ? kExitBadInput : 1;
+  }
+  engine.Promote(d, req.stage, s, tmp, seconds, argv);
+  engine.memo().Save();
+  fs::remove_all(chunk_dir, ec);
+  std::printf("%s %s ran (merged %d region tasks)\n", d.name.c_str(), req.stage.c_str(), tasks);
+  return 0;
+}
+
+}  // namespace
+
+int ExecStage(Engine& engine, const ExecStageRequest& req) {
+  const std::string& dataset = req.dataset;
+  const std::string& stage = req.stage;
+  const bool force = req.force;
+  const int chunk = req.chunk, chunks = req.chunks, merge_chunks = req.merge_chunks;
   const Dataset& d = engine.FindDataset(dataset);
+  if ((req.region_task >= 0 || req.merge_parts > 0) && stage != "optimize") {
+    throw UsageError("--region-task and --merge-parts are for the optimize stage, not " + stage);
+  }
+  if (req.region_task >= 0 && (req.region_tasks < 1 || req.region_task >= req.region_tasks)) {
+    throw UsageError("--region-task " + std::to_string(req.region_task) +
+                     ": expected 0 <= task < --region-tasks (" +
+                     std::to_string(req.region_tasks) + ")");
+  }
   ExecOptions opt;
   opt.force = force;
-  opt.threads = threads;
-  if (chunk < 0 && merge_chunks <= 0) {
+  opt.threads = req.threads;
+  if (chunk < 0 && merge_chunks <= 0 && req.region_task < 0 && req.merge_parts <= 0) {
     StageResult r = engine.Execute(d, stage, opt);
     engine.memo().Save();
     const char* word = r.outcome == Outcome::kRan       ? "ran"
@@ -315,6 +516,8 @@ int ExecStage(Engine& engine, const std::string& dataset, const std::string& sta
   }
   fs::path chunk_dir = fs::path(engine.StageDir(stage)) / (".chunks-" + s.key);
   fs::create_directories(chunk_dir);
+  if (req.region_task >= 0) return ExecRegionTask(engine, d, s, req, chunk_dir);
+  if (req.merge_parts > 0) return ExecMergeParts(engine, d, req, chunk_dir);
   if (chunk >= 0) {
     StageState vp = engine.State(d, "viewpoints");
     unsigned long long n = Hdf5Rows(vp.output_path, "/viewpoints/positions");

@@ -22,6 +22,11 @@ gtest_discover_tests(cross_stage_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 60
 # when not root: tools/install-deps --with-test-extras installs them).
 add_test(NAME runner_slurm COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/slurm-test $<TARGET_FILE:viewtour>)
 set_tests_properties(runner_slurm PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600 RUN_SERIAL TRUE)
+# ... with optimize decomposed into regions: an array of region tasks + a merge job (also
+# skipped while viewtour-optimize has no --region_task).
+add_test(NAME runner_slurm_regions
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/slurm-test-regions $<TARGET_FILE:viewtour>)
+set_tests_properties(runner_slurm_regions PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600 RUN_SERIAL TRUE)
 
 # A clone with nothing beside it carries its data and configures on its own (a few seconds).
 add_test(NAME clean_clone COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/clean_clone_test ${CMAKE_SOURCE_DIR})

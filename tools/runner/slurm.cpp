@@ -161,7 +161,9 @@ SlurmPlan WriteSlurmScripts(Engine& engine, const std::vector<std::string>& data
       }
       std::string common = ShellQuote(self) + " exec-stage " + ShellQuote(p.file) +
                            " --dataset \"$dataset\" --stage " + stage;
-      if (!stages_dir_arg.empty()) common += " --stages_dir " + ShellQuote(stages_dir_arg);
+      if (!stages_dir_arg.empty()) {  // absolute: the jobs run in the pipeline's folder
+        common += " --stages_dir " + ShellQuote(fs::absolute(stages_dir_arg).lexically_normal().string());
+      }
       for (const auto& set : p.set_overrides) common += " --set " + ShellQuote(set);
       if (forced(stage)) common += " --force " + stage;
       common += " --threads \"${SLURM_CPUS_PER_TASK:-0}\"";

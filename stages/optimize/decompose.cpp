@@ -380,26 +380,33 @@ SolveResult Decomposition::Stitch(std::vector<RegionPlan> plans, const GaOptions
     ind.mask.push_back(mask[k]);
   }
   w.Load(ind);
+  spdlog::info("stitch: joined {} stops in {:.2f} s", ind.tour.size(), Since(t0));
   const double stitched = w.Penalized();
   const long long seam_deficit = w.deficit();
   w.Repair(nullptr);
   w.ClearLog();
   const double repaired = w.Penalized();
+  spdlog::info("stitch: repaired at {:.2f} s", Since(t0));
   auto out_of_time = [&] { return time_limit_s > 0 && Since(t0) >= time_limit_s; };
   Rng rng = MakeRng(options.seed, 0x5345414dull, 0);
   int rounds = 0;
-  for (; rounds < 4 && !out_of_time(); ++rounds) {
+  // Without a time limit a fixed number of rounds (deterministic); with one, until nothing
+  // changes or the time is up.
+  const int max_rounds = time_limit_s > 0 ? 1000 : 4;
+  for (; rounds < max_rounds && !out_of_time(); ++rounds) {
     bool changed = w.PhotoLocalSearch();
     if (!out_of_time()) changed |= w.ViewpointLocalSearch(rng, 60 * num_regions_);
     if (!out_of_time()) changed |= w.SwapLocalSearch(rng, 200 * num_regions_);
     w.ClearLog();
     if (!out_of_time()) changed |= w.TourLocalSearch();
+    spdlog::info("stitch: round {} at {:.2f} s, F {:.6f}", rounds + 1, Since(t0), w.Penalized());
     if (!changed) break;
   }
   if (options.tour_kicks > 0 && !out_of_time()) w.TourKicks(rng, options.tour_kicks);
   w.ClearLog();
   Individual best = w.Export();
   w.Load(best);
+  spdlog::info("stitch: exported at {:.2f} s", Since(t0));
   SolveResult result;
   result.solution = w.ToSolution();
   result.internal_fitness = best.fitness;
@@ -427,7 +434,7 @@ SolveResult Decomposition::Stitch(std::vector<RegionPlan> plans, const GaOptions
 double RegionTimeLimit(double time_limit_s, int regions) {
   if (time_limit_s <= 0 || regions <= 0) return 0;
   const int threads = std::max(1, tbb::this_task_arena::max_concurrency());
-  return std::max(0.5, 0.85 * time_limit_s * std::min(threads, regions) / regions);
+  return std::max(0.5, kRegionShare * time_limit_s * std::min(threads, regions) / regions);
 }
 
 std::vector<RegionPlan> SolveRegions(const Decomposition& d, const std::vector<int>& regions,
@@ -452,6 +459,7 @@ SolveResult RunDecomposed(const Instance& in, const GaOptions& options, int num_
   std::vector<int> all(R);
   std::iota(all.begin(), all.end(), 0);
   std::vector<RegionPlan> plans = SolveRegions(d, all, options);
+  spdlog::info("decomposition: regions solved at {:.2f} s", Since(t0));
   const double left = T > 0 ? std::max(0.1, T - Since(t0)) : 0;
   return d.Stitch(std::move(plans), options, left);
 }

@@ -63,16 +63,19 @@ class Decomposition {
   size_t seam_samples_ = 0;
 };
 
-// The GA time limit of each of `regions` regions solved in parallel within 85% of
+// With a time limit T, the regions share kRegionShare of it, the stitch the rest.
+constexpr double kRegionShare = 0.7;
+
+// The GA time limit of each of `regions` regions solved in parallel within kRegionShare of
 // `time_limit_s` (0: none).
 double RegionTimeLimit(double time_limit_s, int regions);
 // Solves the listed regions in parallel (TBB; isolated, each region's GA with its own threads)
-// within 85% of options.time_limit_s.
+// within kRegionShare of options.time_limit_s.
 std::vector<RegionPlan> SolveRegions(const Decomposition& d, const std::vector<int>& regions,
                                      const GaOptions& options);
 
 // The whole decomposed solve in one process: regions in parallel (TBB), then the stitch.
-// With a time limit, the regions share 85% of it and the stitch takes the rest.
+// With a time limit, the regions share kRegionShare of it and the stitch takes the rest.
 SolveResult RunDecomposed(const Instance& instance, const GaOptions& options, int num_regions);
 
 }  // namespace viewtour

@@ -456,7 +456,7 @@ void RunOptimize(const Options& o) {
     Decomposition dec(in, regions);
     std::vector<RegionPlan> plans = ReadParts(parts, header, regions);
     GaOptions ga = GaFromOptions(o, o.GetString("preset"));
-    SolveResult r = dec.Stitch(std::move(plans), ga, ga.time_limit_s > 0 ? 0.15 * ga.time_limit_s : 0);
+    SolveResult r = dec.Stitch(std::move(plans), ga, ga.time_limit_s > 0 ? (1 - kRegionShare) * ga.time_limit_s : 0);
     d.solver = "ga";
     d.preset = o.GetString("preset");
     d.seed = o.GetInt("seed");

@@ -2,7 +2,10 @@
 
 #include <embree3/rtcore.h>
 
+#include <tbb/task_arena.h>
+
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <limits>
 
@@ -10,10 +13,21 @@
 
 namespace viewtour {
 
+void* NewEmbreeDevice() {
+  RTCDevice device = rtcNewDevice(nullptr);
+  if (!device) throw Error("embree: cannot create device");
+  return device;
+}
+
+void CommitEmbreeScene(void* scene) {
+  tbb::task_arena serial(1);
+  serial.execute([&] { rtcCommitScene(static_cast<RTCScene>(scene)); });
+}
+
 RayScene::RayScene(const std::vector<double>& vertices, const std::vector<uint32_t>& faces)
     : vertices_(vertices.begin(), vertices.end()), faces_(faces) {
-  RTCDevice device = rtcNewDevice("threads=1");
-  if (!device) throw Error("embree: cannot create device");
+  auto t0 = std::chrono::steady_clock::now();
+  RTCDevice device = static_cast<RTCDevice>(NewEmbreeDevice());
   device_ = device;
   RTCScene scene = rtcNewScene(device);
   rtcSetSceneBuildQuality(scene, RTC_BUILD_QUALITY_HIGH);
@@ -32,8 +46,9 @@ RayScene::RayScene(const std::vector<double>& vertices, const std::vector<uint32
     rtcAttachGeometry(scene, geom);
     rtcReleaseGeometry(geom);
   }
-  rtcCommitScene(scene);
+  CommitEmbreeScene(scene);
   if (rtcGetDeviceError(device) != RTC_ERROR_NONE) throw Error("embree: scene build failed");
+  build_seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
 RayScene::~RayScene() {

@@ -12,6 +12,17 @@
 
 namespace viewtour {
 
+// A new Embree device that leaves TBB alone. Embree 3 with TBB tasking turns the device
+// config "threads=N" into a process-wide tbb::global_control(max_allowed_parallelism, N) for
+// as long as the device lives: the "threads=1" devices the stages used to create ran every
+// TBB loop of the process (the stage's own parallel_for included) on one core. Returns an
+// RTCDevice; throws on failure.
+void* NewEmbreeDevice();
+// rtcCommitScene inside a one-thread TBB arena: the BVH build is the single-threaded one the
+// "threads=1" devices made (the same tree whatever --threads), and the caller's threads stay
+// free for the queries.
+void CommitEmbreeScene(void* scene);
+
 class RayScene {
  public:
   // vertices: V by 3 (flat), faces: F by 3 (flat).
@@ -52,12 +63,17 @@ class RayScene {
   bool Inside(const Eigen::Vector3d& p) const;
 
   size_t num_faces() const { return faces_.size() / 3; }
+  // The committed RTCScene, for callers that cast ray streams (rtcOccluded1M) themselves.
+  void* embree_scene() const { return scene_; }
+  // Seconds the BVH build took (the constructor's rtcCommitScene).
+  double build_seconds() const { return build_seconds_; }
 
  private:
   std::vector<float> vertices_;
   std::vector<uint32_t> faces_;
   void* device_ = nullptr;  // RTCDevice
   void* scene_ = nullptr;   // RTCScene
+  double build_seconds_ = 0;
 };
 
 // Closest point on triangle (a, b, c) to p (Ericson, Real-Time Collision Detection §5.1.5).

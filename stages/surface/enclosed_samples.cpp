@@ -114,8 +114,7 @@ EnclosedSamplesResult FindEnclosedSamples(const std::vector<double>& vertices,
   }
 
   // Embree scene: one geometry per closed component, so that parity is counted per component.
-  RTCDevice device = rtcNewDevice("threads=1");
-  if (!device) throw Error("embree: cannot create device");
+  RTCDevice device = static_cast<RTCDevice>(NewEmbreeDevice());  // no TBB cap (ray_scene.h)
   RTCScene scene = rtcNewScene(device);
   rtcSetSceneFlags(scene, RTC_SCENE_FLAG_ROBUST);
   std::vector<float> fv(vertices.begin(), vertices.end());
@@ -133,7 +132,7 @@ EnclosedSamplesResult FindEnclosedSamples(const std::vector<double>& vertices,
     rtcReleaseGeometry(geom);
     if (id != c) throw Error("embree: unexpected geometry id");
   }
-  rtcCommitScene(scene);
+  CommitEmbreeScene(scene);
   if (rtcGetDeviceError(device) != RTC_ERROR_NONE) throw Error("embree: scene build failed");
 
   // Three fixed, generic directions (a majority vote protects against rays grazing edges).

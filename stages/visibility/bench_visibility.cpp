@@ -17,6 +17,7 @@
 #include <tbb/parallel_reduce.h>
 
 #include "common/log.h"
+#include "common/ray_scene.h"
 #include "common/stage_main.h"
 #include "stages/visibility/visibility.h"
 
@@ -56,9 +57,8 @@ int main(int argc, char** argv) {
     const uint32_t n = uint32_t(v.num_viewpoints());
 
     // 1. The stage's own loop, in process.
-    double t0 = Now();
     CoverageChunk c = ComputeCoverage(opt, s, v, min_d, max_d, 0, n);
-    double stage_s = Now() - t0;
+    double stage_s = c.seconds;  // build + loop + assembly, not the stage's own probe
     double stage_rate = c.rays_cast / stage_s;
 
     // 2. Segments from the same population: random viewpoints, every sample in the distance
@@ -87,7 +87,7 @@ int main(int argc, char** argv) {
     std::shuffle(order.begin(), order.end(), rng);
 
     // 3. Raw Embree: the same scene settings as common/ray_scene.cpp, rtcOccluded1 per segment.
-    RTCDevice device = rtcNewDevice("threads=1");
+    RTCDevice device = static_cast<RTCDevice>(NewEmbreeDevice());  // no TBB cap (ray_scene.h)
     RTCScene scene = rtcNewScene(device);
     rtcSetSceneBuildQuality(scene, RTC_BUILD_QUALITY_HIGH);
     rtcSetSceneFlags(scene, RTC_SCENE_FLAG_ROBUST);
@@ -99,7 +99,7 @@ int main(int argc, char** argv) {
     rtcCommitGeometry(geom);
     rtcAttachGeometry(scene, geom);
     rtcReleaseGeometry(geom);
-    rtcCommitScene(scene);
+    CommitEmbreeScene(scene);
     auto cast = [&](bool shuffled) {
       double t = Now();
       size_t blocked = tbb::parallel_reduce(
@@ -137,6 +137,10 @@ int main(int argc, char** argv) {
                 ns, raw_random.first / 1e6, 100.0 * raw_random.second / std::max<size_t>(ns, 1), raw_ordered.first / 1e6);
     std::printf("ratio stage/raw(random) = %.2f   stage/raw(viewpoint order) = %.2f   (goal >= 0.5)\n",
                 stage_rate / raw_random.first, stage_rate / raw_ordered.first);
+    std::printf("the stage's own probe (every %uth viewpoint's rays, rtcOccluded1, viewpoint order): %llu rays, "
+                "%.2f M rays/s; stage BVH build %.2f s, loop %.2f s\n", kRawProbeStride,
+                (unsigned long long)c.probe_rays, c.probe_seconds > 0 ? c.probe_rays / c.probe_seconds / 1e6 : 0.0,
+                c.build_seconds, c.loop_seconds);
     std::printf("peak memory %.1f MB\n", PeakMemoryMb());
   } catch (const std::exception& e) {
     std::fprintf(stderr, "bench-visibility: error: %s\n", e.what());

@@ -1,6 +1,7 @@
 #include "stages/visibility/visibility.h"
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <sstream>
@@ -112,47 +113,11 @@ struct Scratch {
   std::vector<RTCRay> rays;                          // one per pending pair
 };
 
-// The Embree scene, built exactly as common/ray_scene.cpp does, so the stage can cast ray
-// streams (rtcOccluded1M) that RayScene does not expose.
-struct EmbreeScene {
-  RTCDevice device = nullptr;
-  RTCScene scene = nullptr;
-  std::vector<float> vertices;
-  std::vector<uint32_t> faces;
-  EmbreeScene(const std::vector<double>& v, const std::vector<uint32_t>& f)
-      : vertices(v.begin(), v.end()), faces(f) {
-    device = rtcNewDevice("threads=1");
-    if (!device) throw Error("embree: cannot create device");
-    scene = rtcNewScene(device);
-    rtcSetSceneBuildQuality(scene, RTC_BUILD_QUALITY_HIGH);
-    rtcSetSceneFlags(scene, RTC_SCENE_FLAG_ROBUST);
-    size_t nv = vertices.size() / 3, nf = faces.size() / 3;
-    if (nf > 0) {
-      RTCGeometry geom = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
-      vertices.push_back(0.f);  // Embree may read 16 bytes at the last vertex
-      rtcSetSharedGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, vertices.data(), 0,
-                                 3 * sizeof(float), nv);
-      rtcSetSharedGeometryBuffer(geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, faces.data(), 0,
-                                 3 * sizeof(uint32_t), nf);
-      rtcCommitGeometry(geom);
-      rtcAttachGeometry(scene, geom);
-      rtcReleaseGeometry(geom);
-    }
-    rtcCommitScene(scene);
-    if (rtcGetDeviceError(device) != RTC_ERROR_NONE) throw Error("embree: scene build failed");
-  }
-  ~EmbreeScene() {
-    if (scene) rtcReleaseScene(scene);
-    if (device) rtcReleaseDevice(device);
-  }
-  EmbreeScene(const EmbreeScene&) = delete;
-  EmbreeScene& operator=(const EmbreeScene&) = delete;
-};
-
 struct ViewpointResult {
   std::vector<uint32_t> counts;  // A
   std::vector<uint32_t> sample, hemi;
   uint64_t rays = 0, pairs = 0, visible = 0;
+  std::vector<RTCRay> probe;  // raw-Embree probe: this viewpoint's rays before the stream
 };
 
 }  // namespace
@@ -269,7 +234,10 @@ CoverageChunk ComputeCoverage(const VisibilityOptions& opt, const SurfaceData& s
   out.num_viewpoints = n, out.num_directions = A, out.num_samples = m;
   out.min_distance = min_distance, out.max_distance = max_distance;
 
-  EmbreeScene scene(surface.vertices, surface.faces);
+  // The shared scene (common/ray_scene.cpp); its RTCScene casts the streams below.
+  const RayScene scene(surface.vertices, surface.faces);
+  const RTCScene rtc_scene = static_cast<RTCScene>(scene.embree_scene());
+  out.build_seconds = scene.build_seconds();
   SampleGrid grid(surface.points, std::max(max_distance / 2, 1.0));
   grid.Pack(surface.points, surface.normals);
   const std::vector<CameraAxes> axes = AxesOf(vp);
@@ -298,6 +266,8 @@ CoverageChunk ComputeCoverage(const VisibilityOptions& opt, const SurfaceData& s
     s.per_direction.resize(A);
     return s;
   });
+  std::atomic<uint64_t> probe_budget{kRawProbeMaxRays};
+  const auto loop0 = std::chrono::steady_clock::now();
   Progress progress("visibility", count, "viewpoints");
   tbb::parallel_for(tbb::blocked_range<uint32_t>(0, count, 1), [&](const tbb::blocked_range<uint32_t>& range) {
     Scratch& s = scratch.local();
@@ -370,13 +340,19 @@ CoverageChunk ComputeCoverage(const VisibilityOptions& opt, const SurfaceData& s
           }
         }
       }
+      if (k % kRawProbeStride == 0 && !s.rays.empty()) {
+        uint64_t want = s.rays.size(), left = probe_budget.load();
+        while (left >= want && !probe_budget.compare_exchange_weak(left, left - want)) {}
+        if (left >= want) res.probe = s.rays;
+      }
       // All rays of one viewpoint share an end point: a coherent stream for Embree.
       if (!s.rays.empty()) {
         RTCIntersectContext context;
         rtcInitIntersectContext(&context);
         context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-        rtcOccluded1M(scene.scene, &context, s.rays.data(), unsigned(s.rays.size()), sizeof(RTCRay));
+        rtcOccluded1M(rtc_scene, &context, s.rays.data(), unsigned(s.rays.size()), sizeof(RTCRay));
       }
+      for (size_t r = 0; r < res.probe.size(); ++r) res.probe[r].id = s.rays[r].tfar < 0;  // the stream's answer
       res.rays += s.rays.size();
       for (size_t i = 0; i < s.rays.size(); ++i) {
         if (s.rays[i].tfar < 0) continue;  // Embree sets tfar = -inf when occluded
@@ -407,6 +383,32 @@ CoverageChunk ComputeCoverage(const VisibilityOptions& opt, const SurfaceData& s
     }
   });
   progress.Finish();
+  out.loop_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - loop0).count();
+
+  // Raw-Embree probe (timings only): the kept rays again, one rtcOccluded1 each, viewpoint
+  // order, the same scene and threads; answers that differ from the stream's are counted.
+  {
+    std::vector<uint32_t> probed;
+    for (uint32_t i = 0; i < count; ++i)
+      if (!results[i].probe.empty()) probed.push_back(i), out.probe_rays += results[i].probe.size();
+    std::atomic<uint64_t> differ{0};
+    const auto p0 = std::chrono::steady_clock::now();
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, probed.size(), 1), [&](const tbb::blocked_range<size_t>& r) {
+      RTCIntersectContext context;
+      rtcInitIntersectContext(&context);
+      for (size_t j = r.begin(); j != r.end(); ++j) {
+        for (RTCRay& ray : results[probed[j]].probe) {
+          const unsigned stream_blocked = ray.id;
+          ray.id = 0;
+          rtcOccluded1(rtc_scene, &context, &ray);
+          if ((ray.tfar < 0) != (stream_blocked != 0)) ++differ;
+        }
+      }
+    });
+    out.probe_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - p0).count();
+    out.probe_differ = differ;
+    for (uint32_t i : probed) results[i].probe = std::vector<RTCRay>();
+  }
 
   out.pose_ptr.assign(size_t(count) * A + 1, 0);
   out.view_count.assign(m, 0);
@@ -422,7 +424,8 @@ CoverageChunk ComputeCoverage(const VisibilityOptions& opt, const SurfaceData& s
     out.rays_cast += r.rays, out.pairs_tested += r.pairs, out.visible_pairs += r.visible;
     r = ViewpointResult();  // free as we go
   }
-  out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  // The stage's compute time: scene build, grid, loop and assembly, not the probe.
+  out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() - out.probe_seconds;
   return out;
 }
 
@@ -459,8 +462,8 @@ VisibilityData AssembleVisibility(const VisibilityOptions& opt, const SurfaceDat
     throw InputError("merge: chunks cover viewpoints [0, " + std::to_string(next) + "), expected [0, " +
                      std::to_string(d.num_viewpoints) + ")");
   }
-  uint64_t rays = 0, pairs = 0, visible = 0;
-  double seconds = 0;
+  uint64_t rays = 0, pairs = 0, visible = 0, probe_rays = 0;
+  double seconds = 0, build_seconds = 0, probe_seconds = 0;
   d.min_distance = chunks[0].min_distance, d.max_distance = chunks[0].max_distance;
   if (chunks.size() > 1) {
     d.pose_ptr.reserve(size_t(d.num_viewpoints) * A + 1);
@@ -475,6 +478,7 @@ VisibilityData AssembleVisibility(const VisibilityOptions& opt, const SurfaceDat
     d.hemi = std::move(c.hemi);
     d.view_count = std::move(c.view_count);
     rays = c.rays_cast, pairs = c.pairs_tested, visible = c.visible_pairs, seconds = c.seconds;
+    build_seconds = c.build_seconds, probe_rays = c.probe_rays, probe_seconds = c.probe_seconds;
     chunks.clear();
   }
   for (auto& c : chunks) {
@@ -506,6 +510,9 @@ VisibilityData AssembleVisibility(const VisibilityOptions& opt, const SurfaceDat
   d.stats["nnz"] = double(d.sample.size());
   d.stats["seconds"] = RecordedSeconds(seconds);
   d.stats["rays_per_second"] = seconds > 0 ? RecordedSeconds(double(rays) / seconds) : 0.0;
+  // The raw-Embree probe of a single run (0 after a merge: chunk files carry no probe).
+  d.stats["build_seconds"] = RecordedSeconds(build_seconds);
+  d.stats["raw_rays_per_second"] = probe_seconds > 0 ? RecordedSeconds(double(probe_rays) / probe_seconds) : 0.0;
   d.stats["constrained_samples"] = double(constrained);
   d.stats["constrained_fraction"] = d.num_samples ? double(constrained) / d.num_samples : 0.0;
   d.stats["nonground_samples"] = double(nonground);
@@ -619,8 +626,15 @@ void RunVisibilityStage(const Options& options, const std::string& producer) {
     spdlog::info("{} viewpoints x {} directions, {} samples, distance window [{:.2f}, {:.2f}] m", n,
                  vp.num_directions(), surface.num_samples(), min_d, max_d);
     CoverageChunk chunk = ComputeCoverage(opt, surface, vp, min_d, max_d, first, count);
-    spdlog::info("{} rays in {:.2f} s ({:.2f} M rays/s), {} pairs in the window", chunk.rays_cast, chunk.seconds,
-                 chunk.seconds > 0 ? chunk.rays_cast / chunk.seconds / 1e6 : 0.0, chunk.pairs_tested);
+    const double effective = chunk.seconds > 0 ? chunk.rays_cast / chunk.seconds : 0.0;
+    const double raw = chunk.probe_seconds > 0 ? chunk.probe_rays / chunk.probe_seconds : 0.0;
+    spdlog::info("{} rays in {:.2f} s ({:.2f} M rays/s effective: BVH build {:.2f} s over {} faces, "
+                 "loop {:.2f} s), {} pairs in the window", chunk.rays_cast, chunk.seconds, effective / 1e6,
+                 chunk.build_seconds, surface.num_faces(), chunk.loop_seconds, chunk.pairs_tested);
+    spdlog::info("raw embree rtcOccluded1 on the same scene: {} of the stage's rays (every {}th viewpoint) in "
+                 "{:.2f} s = {:.2f} M rays/s, viewpoint order; effective / raw = {:.2f} ({} answered otherwise "
+                 "than in the stream: edge-grazing rays)", chunk.probe_rays, kRawProbeStride, chunk.probe_seconds,
+                 raw / 1e6, raw > 0 ? effective / raw : 0.0, chunk.probe_differ);
     if (range_size > 0) {
       WriteChunk(output, header, chunk);
       spdlog::info("chunk [{}, {}) with {} entries -> {}", first, first + count, chunk.sample.size(), output);

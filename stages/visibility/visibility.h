@@ -44,7 +44,19 @@ struct CoverageChunk {
   double min_distance = 0, max_distance = 0;  // resolved
   uint64_t rays_cast = 0, pairs_tested = 0, visible_pairs = 0;
   double seconds = 0;  // compute time (not recorded in reproducible mode)
+  // Timings only (never in the artifact's data, zero in reproducible mode): the BVH build,
+  // the per-viewpoint loop (culling, frames, ray streams, lists), and the raw-Embree probe:
+  // the stage's own rays of every 16th viewpoint (at most kRawProbeMaxRays) cast again one by
+  // one with plain rtcOccluded1, in viewpoint order, on the same scene and threads.
+  double build_seconds = 0, loop_seconds = 0;
+  uint64_t probe_rays = 0;
+  double probe_seconds = 0;
+  // Probe rays whose single-ray answer differs from the stream's (rays through an edge or a
+  // vertex, where Embree's packet and single-ray triangle tests may round differently).
+  uint64_t probe_differ = 0;
 };
+constexpr uint64_t kRawProbeMaxRays = 500000;
+constexpr uint32_t kRawProbeStride = 16;
 
 // Resolved distance window from the options and viewpoints.h5's stats/params.
 void ResolveDistances(const VisibilityOptions& options, const ViewpointsData& viewpoints,

@@ -39,18 +39,32 @@ uint64_t RandomDirections(uint64_t seeing, Rng& rng) {
   return out;
 }
 
+Clock::time_point StartOf(const GaOptions& o) {
+  return o.clock_start == Clock::time_point{} ? Clock::now() : o.clock_start;
+}
+
+Deadline DeadlineOf(const GaOptions& o, Clock::time_point t0) {
+  if (!(o.time_limit_s > 0)) return Deadline();
+  return Deadline(t0 + std::chrono::duration_cast<Clock::duration>(
+                           std::chrono::duration<double>(kTimeLimitShare * o.time_limit_s)));
+}
+
 struct Ga {
   const Instance& in;
   const GaOptions& opt;
+  Clock::time_point t0;  // the time limit's clock (before the helpers are built)
+  Deadline deadline;     // never expires without a time limit
   Helpers helpers;
   tbb::enumerable_thread_specific<Work> works;
   std::vector<int32_t> scratch_pos;
 
   Ga(const Instance& instance, const GaOptions& options)
-      : in(instance), opt(options), helpers(instance, options.neighbours),
+      : in(instance), opt(options), t0(StartOf(options)), deadline(DeadlineOf(options, t0)),
+        helpers(instance, options.neighbours),
         works([this] {
           Work w(helpers);
           w.set_fast_swaps(opt.fast_swaps);
+          w.set_deadline(&deadline);
           return w;
         }) {
     helpers.split_in_search = opt.split_in_search;
@@ -58,9 +72,9 @@ struct Ga {
 
   bool additions() const { return opt.ls_photos || opt.ls_swaps || opt.ls_viewpoints; }
 
+  bool OutOfTime() const { return deadline.Expired(); }
+
   // The default preset's local search on one individual (in `w`).
-  Clock::time_point t0 = Clock::now();
-  bool OutOfTime() const { return opt.time_limit_s > 0 && Since(t0) >= opt.time_limit_s; }
 
   void Improve(Work& w, Rng& rng) {
     for (int round = 0; round < 4 && !OutOfTime(); ++round) {
@@ -257,6 +271,7 @@ struct Ga {
 
   // Large-neighbourhood step: remove a tour segment or a random set, repair, improve.
   Individual Lns(const Individual& base, Rng& rng) {
+    if (OutOfTime()) return base;
     Work& w = works.local();
     w.Load(base);
     const auto& t = w.tour();
@@ -288,13 +303,14 @@ struct Ga {
   }
 
   SolveResult Run() {
-    t0 = Clock::now();
     SolveResult result;
     const int N = std::max(2, opt.population);
     std::vector<Individual> pop(N);
     if (opt.seed_greedy) {
       Work& w = works.local();
-      w.Load(FromSolution(RunGreedy(in).solution));
+      GreedyOptions greedy;
+      greedy.deadline = &deadline;
+      w.Load(FromSolution(RunGreedy(in, greedy).solution));
       Rng rng = MakeRng(opt.seed, 0, UINT64_MAX);
       if (additions()) Improve(w, rng);
       greedy_seed = w.Export();
@@ -344,7 +360,7 @@ struct Ga {
       std::vector<Individual> children(N);
       tbb::parallel_for(0, N, [&](int c) {
         Rng rng = MakeRng(opt.seed, static_cast<uint64_t>(g), static_cast<uint64_t>(c));
-        if (c > 0 && opt.time_limit_s > 0 && Since(t0) >= opt.time_limit_s) {
+        if (c > 0 && OutOfTime()) {
           children[c] = pop[pool[c]];  // out of time: no new offspring
           return;
         }
@@ -390,6 +406,7 @@ struct Ga {
       if (opt.restart_after > 0 && stale > 0 && stale % opt.restart_after == 0) {
         // Restart: keep the best, rebuild the others from fresh random streams.
         tbb::parallel_for(1, N, [&](int i) {
+          if (OutOfTime()) return;  // out of time: the individual stays
           pop[i] = Initial(static_cast<uint64_t>(g) * 1000003ull + static_cast<uint64_t>(i));
         });
         pop[0] = best;
@@ -398,7 +415,7 @@ struct Ga {
         result.status = "stagnation";
         break;
       }
-      if (opt.time_limit_s > 0 && Since(t0) >= opt.time_limit_s) {
+      if (OutOfTime()) {
         result.status = "time_limit";
         break;
       }
@@ -446,6 +463,7 @@ SolveResult RunGreedy(const Instance& in, const GreedyOptions& options) {
   auto t0 = Clock::now();
   Helpers helpers(in, 10);
   Work w(helpers);
+  w.set_deadline(options.deadline);
   Individual empty;
   empty.tour = {0};
   empty.mask = {0};
@@ -463,7 +481,9 @@ SolveResult RunGreedy(const Instance& in, const GreedyOptions& options) {
       if (w.DeficitHelp(p) > 0) queue.push({score(p), p});
     }
   }
+  size_t polled = 0;
   while (w.deficit() > 0 && !queue.empty()) {
+    if ((polled++ & 1023) == 0 && w.OutOfTime()) break;
     auto [s, p] = queue.top();
     queue.pop();
     if (w.Mask(p / A) >> (p % A) & 1ull) continue;
@@ -485,6 +505,10 @@ SolveResult RunGreedy(const Instance& in, const GreedyOptions& options) {
     for (uint32_t k : pending) {
       size_t at;
       if (w.OnTour(k)) continue;
+      if ((polled++ & 255) == 0 && w.OutOfTime()) {
+        later.push_back(k);
+        continue;
+      }
       if (std::isfinite(w.CheapestInsertion(k, &at))) w.InsertAt(k, at);
       else later.push_back(k);
     }
@@ -492,7 +516,7 @@ SolveResult RunGreedy(const Instance& in, const GreedyOptions& options) {
       // Stuck: join the rest through paths of unvisited viewpoints.
       later.clear();
       for (uint32_t k : pending)
-        if (!w.OnTour(k) && !w.InsertAnyhow(k)) later.push_back(k);
+        if (!w.OnTour(k) && (w.OutOfTime() || !w.InsertAnyhow(k))) later.push_back(k);
       pending = later;
       break;
     }

@@ -2,6 +2,7 @@
 // additions, and the sequential baseline (`greedy`). Both report through Evaluate().
 #pragma once
 
+#include <chrono>
 #include <cstdint>
 #include <map>
 #include <string>
@@ -10,6 +11,8 @@
 #include "common/instance.h"
 
 namespace viewtour {
+
+class Deadline;  // stages/optimize/work.h
 
 struct GaOptions {
   // The paper's parameters (Table II).
@@ -26,7 +29,12 @@ struct GaOptions {
   int lns_steps = 0;           // large-neighbourhood steps on the best individual per generation
   int stagnation = 0;          // stop after this many generations without improvement (0: never)
   int restart_after = 0;       // re-seed all but the best after this many stale generations (0: never)
-  double time_limit_s = 0;     // wall-clock limit (0: none); stops after a full generation
+  // Wall-clock limit (0: none). A deadline at kTimeLimitShare of it that every long loop polls
+  // (repair, local searches, LNS, kicks, the greedy seed, restarts), so the GA returns its best
+  // within the limit at any instance size; the limit's clock starts at clock_start (default:
+  // when RunGa is called; a stage may pass its own start so that loading counts too).
+  double time_limit_s = 0;
+  std::chrono::steady_clock::time_point clock_start{};
   bool seed_greedy = false;    // put the greedy baseline's solution into the initial population
   int tour_kicks = 0;          // double-bridge kicks of the iterated tour search per improved individual
   bool fast_swaps = true;      // faster overlap lists in the swap search (same results; speed only)
@@ -50,7 +58,11 @@ struct SolveResult {
 
 SolveResult RunGa(const Instance& instance, const GaOptions& options);
 
+// The share of time_limit_s at which the GA's deadline falls (the rest: building the solution).
+constexpr double kTimeLimitShare = 0.98;
+
 struct GreedyOptions {
+  const Deadline* deadline = nullptr;  // polled by the loops (null: none)
   bool tour_local_search = true;
   bool improve_photos = true;  // add photos with a negative F delta after the multicover
 };

@@ -210,6 +210,41 @@ TEST(Ga, TourKicksNeverRaiseTheEnergy) {
   EXPECT_NEAR(ev.fitness, w.Fitness(), 1e-9);
 }
 
+// A time limit that has already passed: every loop stops at its first poll, and what the GA
+// returns still has the evaluator's F (a deadline leaves consistent states behind).
+TEST(Ga, ExpiredDeadlineStillAgreesWithEvaluator) {
+  Instance in = Build(MakeSynthetic(7, 40, 6, 80, 30, 0.08));
+  for (const char* preset : {"default", "paper"}) {
+    GaOptions o = Preset(preset, 5);
+    o.time_limit_s = 1e-9;
+    SolveResult r = RunGa(in, o);
+    EXPECT_EQ(r.status, "time_limit") << preset;
+    Evaluation ev = Evaluate(in, r.solution);
+    EXPECT_NEAR(r.internal_fitness, ev.fitness, 1e-9) << preset;
+    EXPECT_EQ(r.stats["generations"], 1) << preset;
+  }
+  Deadline past(Deadline::Clock::now());
+  EXPECT_TRUE(past.Expired());
+  EXPECT_FALSE(Deadline().Expired());
+  GreedyOptions go;
+  go.deadline = &past;
+  SolveResult g = RunGreedy(in, go);
+  EXPECT_NEAR(g.internal_fitness, Evaluate(in, g.solution).fitness, 1e-9);
+}
+
+// A time limit far away changes nothing: the same solution as without one.
+TEST(Ga, DistantTimeLimitChangesNothing) {
+  Instance in = Build(MakeSynthetic(21, 30, 4, 60, 30, 0.1));
+  GaOptions o = Preset("default", 2);
+  o.generations = 10;
+  SolveResult a = RunGa(in, o);
+  o.time_limit_s = 1e6;
+  SolveResult b = RunGa(in, o);
+  EXPECT_EQ(a.solution.tour, b.solution.tour);
+  EXPECT_EQ(a.solution.photos, b.solution.photos);
+  EXPECT_EQ(a.internal_fitness, b.internal_fitness);
+}
+
 // ---- The stage as a process.
 
 std::string Args(const Files& f) {

@@ -124,7 +124,7 @@ Individual Work::Export() const {
       std::vector<uint32_t> rotated(tour_.size());
       std::vector<uint64_t> masks(tour_.size());
       size_t best_r = 1;
-      for (int q = 1; q < kRotations; ++q) {
+      for (int q = 1; q < kRotations && !OutOfTime(); ++q) {
         size_t r = 1 + (static_cast<size_t>(q) * s) / kRotations;
         if (r <= 1 || r > s) continue;
         rotated[0] = 0;
@@ -539,7 +539,9 @@ void Work::Repair(Rng* rng, bool allow_insert) {
   for (uint32_t l = 0; l < in_.num_samples; ++l)
     if (in_.constrained[l] && count_[l] < in_.min_views) deficient.push_back(l);
   if (rng) std::shuffle(deficient.begin(), deficient.end(), *rng);
+  size_t polled = 0;
   for (uint32_t l : deficient) {
+    if ((polled++ & 15) == 0 && OutOfTime()) break;
     while (count_[l] < in_.min_views) {
       // 1. A new direction at a visited viewpoint.
       double best = -kInf;
@@ -616,11 +618,14 @@ bool Work::TourLocalSearch() {
     RebuildPositions();
     changed_any = true;
   };
-  for (int pass = 0; pass < 100; ++pass) {
+  // Out of time: stop between candidates (`poll` every 256 positions), the tour stays valid.
+  bool out = false;
+  auto poll = [&](size_t i) { return (i & 255) == 0 && (out = OutOfTime()); };
+  for (int pass = 0; pass < 100 && !out && !OutOfTime(); ++pass) {
     bool improved = false;
     // 2-opt with reversal: t[i+1..j] reversed; t[j] must be a cheap out-neighbour of t[i].
     prefix();
-    for (size_t i = 0; i + 2 < s && !improved; ++i) {
+    for (size_t i = 0; i + 2 < s && !improved && !poll(i); ++i) {
       uint32_t ti = t[i], ti1 = t[i + 1];
       for (uint32_t y : h_.out_nbr[ti]) {
         if (pos_[y] < 0) continue;
@@ -641,9 +646,10 @@ bool Work::TourLocalSearch() {
       }
     }
     if (improved) continue;
+    if (out) break;
     // Or-3opt segment swap (no reversal): t_i | t[i+1..j] | t[j+1..k] | t_{k+1}
     // -> t_i, t[j+1..k], t[i+1..j], t_{k+1}. Candidates: t[j+1] near t_i, t_k near t[i+1].
-    for (size_t i = 0; i + 2 < s && !improved; ++i) {
+    for (size_t i = 0; i + 2 < s && !improved && !poll(i); ++i) {
       uint32_t ti = t[i], ti1 = t[i + 1];
       for (uint32_t y : h_.out_nbr[ti]) {
         if (pos_[y] < 0) continue;
@@ -674,9 +680,10 @@ bool Work::TourLocalSearch() {
       }
     }
     if (improved) continue;
+    if (out) break;
     // Or-opt: move a segment of 1-3 stops (not the start) after a cheap in-neighbour of its head.
-    for (size_t len = 1; len <= 3 && !improved; ++len) {
-      for (size_t i = 1; i + len <= s && !improved; ++i) {
+    for (size_t len = 1; len <= 3 && !improved && !out; ++len) {
+      for (size_t i = 1; i + len <= s && !improved && !poll(i); ++i) {
         uint32_t a = t[i], b = t[i + len - 1], p = t[i - 1], nx = t[(i + len) % s];
         double close = E(p, nx);
         if (!std::isfinite(close)) continue;
@@ -716,7 +723,7 @@ bool Work::TourKicks(Rng& rng, int kicks) {
   std::vector<uint32_t> best = tour_;
   double best_e = energy_;
   bool any = false;
-  for (int kick = 0; kick < kicks; ++kick) {
+  for (int kick = 0; kick < kicks && !OutOfTime(); ++kick) {
     // Double bridge without reversal (valid for asymmetric costs): t0..ti | B | C | rest ->
     // t0..ti | C | B | rest, with B and C of 1 to max(3, s/4) stops each.
     const size_t max_len = std::max<size_t>(3, s / 4);
@@ -754,7 +761,9 @@ bool Work::TourKicks(Rng& rng, int kicks) {
 void Work::DropRedundant(const std::vector<uint32_t>& poses) {
   const uint32_t A = in_.num_directions;
   const auto& w = in_.weights;
+  size_t polled = 0;
   for (uint32_t p : poses) {
+    if ((polled++ & 63) == 0 && OutOfTime()) break;
     uint32_t k = p / A, a = p % A;
     if (!(mask_[k] >> a & 1ull) || !RemovalKeepsFeasible(p)) continue;
     double delta = w.w_c * CoverageLoss(p) / in_.C_max - w.w_p / in_.P_norm;
@@ -776,7 +785,7 @@ bool Work::PhotoLocalSearch() {
   const uint32_t A = in_.num_directions;
   const auto& w = in_.weights;
   bool any = false;
-  for (int pass = 0; pass < 20; ++pass) {
+  for (int pass = 0; pass < 20 && !OutOfTime(); ++pass) {
     bool changed = false;
     long long before = photos_;
     double f_before = Fitness();
@@ -791,6 +800,7 @@ bool Work::PhotoLocalSearch() {
     }
     DropRedundant(selected);
     for (size_t i = 0; i < tour_.size(); ++i) {
+      if ((i & 63) == 0 && OutOfTime()) break;
       uint32_t k = tour_[i];
       uint64_t m = h_.seeing_dirs[k] & ~mask_[k];
       while (m) {
@@ -824,6 +834,7 @@ bool Work::SwapLocalSearch(Rng& rng, int max_tries) {
   std::vector<uint32_t> overlap;
   std::vector<std::pair<double, uint32_t>> order;
   for (uint32_t q : candidates) {
+    if (OutOfTime()) break;
     uint32_t kq = q / A;
     if (pos_[kq] < 0 || (mask_[kq] >> (q % A) & 1ull)) continue;
     double f0 = Fitness();
@@ -905,6 +916,7 @@ bool Work::ViewpointLocalSearch(Rng& rng, int max_tries) {
   std::shuffle(on.begin(), on.end(), rng);
   if (static_cast<int>(on.size()) > max_tries) on.resize(max_tries);
   for (uint32_t k : on) {
+    if (OutOfTime()) break;
     if (pos_[k] <= 0 || in_.mandatory[k] || !std::isfinite(RemovalDelta(k))) continue;
     double f0 = Fitness();
     long long d0 = deficit_;
@@ -929,6 +941,7 @@ bool Work::ViewpointLocalSearch(Rng& rng, int max_tries) {
   if (static_cast<int>(cand.size()) > max_tries) cand.resize(max_tries);
   std::vector<uint32_t> overlap;
   for (uint32_t u : cand) {
+    if (OutOfTime()) break;
     if (pos_[u] >= 0) continue;
     size_t at;
     double de = CheapestInsertion(u, &at);

@@ -4,6 +4,8 @@
 // edit is logged so a tentative move can be rolled back exactly.
 #pragma once
 
+#include <atomic>
+#include <chrono>
 #include <cstdint>
 #include <random>
 #include <unordered_map>
@@ -17,6 +19,29 @@ using Rng = std::mt19937_64;
 
 // A stream seeded from (seed, a, b): per-individual streams that do not depend on scheduling.
 Rng MakeRng(uint64_t seed, uint64_t a, uint64_t b);
+
+// A wall-clock deadline that the long loops poll (the GA's time_limit). A default-constructed one
+// never expires and never reads the clock, so runs without a limit take exactly the same steps.
+// Once it has expired it stays expired (the flag is shared by the threads polling it).
+class Deadline {
+ public:
+  using Clock = std::chrono::steady_clock;
+  Deadline() = default;
+  explicit Deadline(Clock::time_point at) : set_(true), at_(at) {}
+  bool Expired() const {
+    if (!set_) return false;
+    if (hit_.load(std::memory_order_relaxed)) return true;
+    if (Clock::now() < at_) return false;
+    hit_.store(true, std::memory_order_relaxed);
+    return true;
+  }
+  bool set() const { return set_; }
+
+ private:
+  bool set_ = false;
+  Clock::time_point at_{};
+  mutable std::atomic<bool> hit_{false};
+};
 
 // Static helpers built once per instance.
 struct Helpers {
@@ -125,6 +150,10 @@ class Work {
   void DropRedundant(const std::vector<uint32_t>& poses);
 
   const Helpers& helpers() const { return h_; }
+  // The deadline the operators poll (null: none). An operator that meets an expired deadline
+  // stops early and leaves a consistent state (figures exact for what it has done so far).
+  void set_deadline(const Deadline* deadline) { deadline_ = deadline; }
+  bool OutOfTime() const { return deadline_ != nullptr && deadline_->Expired(); }
   // Faster swap search (stamped overlap lists, unremovable photos skipped before scoring).
   // Same moves, same results; off only for the benchmark's ablation.
   void set_fast_swaps(bool on) { fast_swaps_ = on; }
@@ -161,6 +190,7 @@ class Work {
   std::vector<Entry> log_;
   std::vector<uint32_t> touched_;
   bool fast_swaps_ = true;
+  const Deadline* deadline_ = nullptr;
   std::vector<uint32_t> pose_stamp_;
   uint32_t stamp_ = 0;  // viewpoints with a nonzero mask (for Load resets)
 };

@@ -192,6 +192,76 @@ EnclosedSamplesResult FindEnclosedSamples(const std::vector<double>& vertices,
   return result;
 }
 
+std::vector<uint8_t> FindSoupEnclosedSamples(const std::vector<double>& vertices,
+                                             const std::vector<uint32_t>& faces,
+                                             const std::vector<uint8_t>& face_ground,
+                                             const std::vector<double>& points,
+                                             const std::vector<float>& normals,
+                                             const std::vector<uint8_t>& skip, double offset_m) {
+  const size_t m = points.size() / 3;
+  std::vector<uint8_t> marked(m, 0);
+  std::vector<uint32_t> kept;  // the faces not tagged ground
+  kept.reserve(faces.size());
+  for (size_t f = 0; f < faces.size() / 3; ++f)
+    if (f >= face_ground.size() || !face_ground[f]) kept.insert(kept.end(), &faces[3 * f], &faces[3 * f] + 3);
+  const size_t nf = kept.size() / 3;
+  if (m == 0 || nf == 0) return marked;
+  RTCDevice device = static_cast<RTCDevice>(NewEmbreeDevice());
+  RTCScene scene = rtcNewScene(device);
+  rtcSetSceneFlags(scene, RTC_SCENE_FLAG_ROBUST);
+  std::vector<float> fv(vertices.begin(), vertices.end());
+  fv.push_back(0.f);  // Embree may read 16 bytes at the last vertex
+  RTCGeometry geom = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
+  rtcSetSharedGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, fv.data(), 0,
+                             3 * sizeof(float), vertices.size() / 3);
+  rtcSetSharedGeometryBuffer(geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, kept.data(), 0,
+                             3 * sizeof(uint32_t), nf);
+  rtcSetGeometryIntersectFilterFunction(geom, CollectHit);
+  rtcCommitGeometry(geom);
+  rtcAttachGeometry(scene, geom);
+  rtcReleaseGeometry(geom);
+  CommitEmbreeScene(scene);
+  if (rtcGetDeviceError(device) != RTC_ERROR_NONE) throw Error("embree: scene build failed");
+  // Rising directions (elevations about 35, 42, 50, 56, 62 deg) at generic azimuths.
+  static const double kDirs[kSoupDirections][3] = {{0.8012, 0.1431, 0.5812},
+                                                   {-0.2234, 0.7105, 0.6674},
+                                                   {-0.5521, -0.3874, 0.7384},
+                                                   {0.1877, -0.5329, 0.8251},
+                                                   {0.3650, 0.3302, 0.8705}};
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, m, 256), [&](const tbb::blocked_range<size_t>& r) {
+    std::vector<uint64_t> hits;
+    for (size_t s = r.begin(); s != r.end(); ++s) {
+      if (skip[s]) continue;
+      double q[3];
+      for (int a = 0; a < 3; ++a) q[a] = points[3 * s + a] + offset_m * normals[3 * s + a];
+      int odd = 0;
+      for (int k = 0; k < kSoupDirections; ++k) {
+        // Early out: the remaining rays cannot make the vote any more.
+        if (odd + (kSoupDirections - k) < kSoupVotesNeeded) break;
+        hits.clear();
+        HitCollector collector;
+        rtcInitIntersectContext(&collector.context);
+        collector.hits = &hits;
+        RTCRayHit rh;
+        rh.ray.org_x = float(q[0]), rh.ray.org_y = float(q[1]), rh.ray.org_z = float(q[2]);
+        rh.ray.dir_x = float(kDirs[k][0]), rh.ray.dir_y = float(kDirs[k][1]), rh.ray.dir_z = float(kDirs[k][2]);
+        rh.ray.tnear = 0, rh.ray.tfar = std::numeric_limits<float>::infinity();
+        rh.ray.time = 0, rh.ray.mask = 0xFFFFFFFF, rh.ray.id = 0, rh.ray.flags = 0;
+        rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+        rh.hit.primID = RTC_INVALID_GEOMETRY_ID;
+        rtcIntersect1(scene, &collector.context, &rh);
+        std::sort(hits.begin(), hits.end());  // a triangle may sit in several BVH leaves
+        hits.erase(std::unique(hits.begin(), hits.end()), hits.end());
+        odd += hits.size() % 2;
+      }
+      marked[s] = odd >= kSoupVotesNeeded;
+    }
+  });
+  rtcReleaseScene(scene);
+  rtcReleaseDevice(device);
+  return marked;
+}
+
 std::vector<uint8_t> FindCoincidentSamples(const std::vector<double>& vertices,
                                            const std::vector<uint32_t>& faces,
                                            const std::vector<uint32_t>& face_component,

@@ -28,6 +28,25 @@ EnclosedSamplesResult FindEnclosedSamples(const std::vector<double>& vertices,
                                           const std::vector<double>& points,
                                           const std::vector<float>& normals, double offset_m);
 
+// The soup rule (issue 13): a reconstructed mesh is one soup whose touching buildings are
+// neither separate nor closed components (holes, jitter, welded shared corners), so the rule
+// above has nothing to test against. Sample s (with skip[s] == 0) is marked iff
+// q = points[s] + offset_m * normals[s] has an odd number of the mesh's triangles crossed (each
+// triangle counted once, every face not tagged ground: face_ground[f] == 0) along at least kSoupVotesNeeded of the
+// kSoupDirections fixed directions, all rising 35 to 62 degrees above the horizon: a
+// union of closed solids gives an odd count from inside whatever touches or interpenetrates;
+// the terrain sheet is left out (a point under it is the buried rule's), and rising rays stay
+// clear of untagged terrain below; the vote tolerates a ray through a
+// hole or along an edge. Parallel (TBB), deterministic.
+constexpr int kSoupDirections = 5;
+constexpr int kSoupVotesNeeded = 4;
+std::vector<uint8_t> FindSoupEnclosedSamples(const std::vector<double>& vertices,
+                                             const std::vector<uint32_t>& faces,
+                                             const std::vector<uint8_t>& face_ground,
+                                             const std::vector<double>& points,
+                                             const std::vector<float>& normals,
+                                             const std::vector<uint8_t>& skip, double offset_m);
+
 // Samples on a face coincident with an opposite-facing face of another component (the two
 // sides of a party wall when the touching solids are not closed components, e.g. because they
 // share vertices and the orientation step split them at the non-manifold edges): sample s on

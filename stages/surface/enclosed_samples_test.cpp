@@ -248,5 +248,40 @@ TEST(EnclosedSamples, OffsetIsFivePercentOfTheSpacingAtLeastFiveCentimetres) {
   EXPECT_DOUBLE_EQ(EnclosedOffsetM(2.5), 0.125);
 }
 
+
+// The soup rule: two boxes that interpenetrate by 3 cm (jittered party walls), one triangle of
+// the second box missing (a hole), a terrain plate under both. A point on the first box's
+// party wall facing into the second is inside it by the vote; points on outer walls, on the
+// roof and above the terrain are not; a point under the (tagged) terrain is the buried rule's.
+TEST(SoupEnclosedSamples, PartyWallInsideTheNeighbourThroughAHole) {
+  std::vector<double> v;
+  std::vector<uint32_t> f;
+  AddBox({0, 0, 0}, {10, 10, 8}, &v, &f);
+  AddBox({9.97, 0, 0}, {20, 10, 6}, &v, &f);
+  f.erase(f.begin() + 3 * 12 + 3 * 4, f.begin() + 3 * 12 + 3 * 5);  // a hole in the second box
+  const uint32_t base = static_cast<uint32_t>(v.size() / 3);
+  for (double x : {-30.0, 50.0})
+    for (double y : {-30.0, 50.0}) v.insert(v.end(), {x, y, 0.5});
+  f.insert(f.end(), {base, base + 1, base + 3, base, base + 3, base + 2});
+  std::vector<uint8_t> ground(f.size() / 3, 0);
+  ground[ground.size() - 1] = ground[ground.size() - 2] = 1;
+  // Samples: party wall of box 1 (x = 10, facing +x, into box 2), its outer wall (x = 0, facing
+  // -x), its roof (z = 8, up), the part of its party wall above box 2 (z = 7, open air), the
+  // second box's far wall (x = 20, +x), a point under the terrain plate (z = 0.2, up).
+  const std::vector<double> points = {10, 5, 3, 0, 5, 3, 5, 5, 8, 10, 5, 7, 20, 5, 3, 25, 5, 0.2};
+  const std::vector<float> normals = {1, 0, 0, -1, 0, 0, 0, 0, 1, 1, 0, 0, 1, 0, 0, 0, 0, 1};
+  const std::vector<uint8_t> skip(6, 0);
+  std::vector<uint8_t> got = FindSoupEnclosedSamples(v, f, ground, points, normals, skip, 0.125);
+  EXPECT_EQ(got, (std::vector<uint8_t>{1, 0, 0, 0, 0, 0}));
+  // With the terrain untagged, the point under it counts it (odd from below, like a solid).
+  std::vector<uint8_t> untagged(f.size() / 3, 0);
+  got = FindSoupEnclosedSamples(v, f, untagged, points, normals, skip, 0.125);
+  EXPECT_EQ(got[0], 1);
+  EXPECT_EQ(got[5], 1);
+  // Skipped samples are not tested.
+  got = FindSoupEnclosedSamples(v, f, ground, points, normals, std::vector<uint8_t>(6, 1), 0.125);
+  EXPECT_EQ(got, std::vector<uint8_t>(6, 0));
+}
+
 }  // namespace
 }  // namespace viewtour

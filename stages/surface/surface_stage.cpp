@@ -7,6 +7,8 @@
 #include <cmath>
 #include <filesystem>
 
+#include <spdlog/fmt/fmt.h>
+
 #include "common/error.h"
 #include "common/log.h"
 #include "common/mesh_files.h"
@@ -28,6 +30,9 @@ constexpr double kOriginStepM = 100.0;
 // a sample a downward-facing ground face (a building's base) still buries it.
 constexpr double kBuriedOffsetM = 0.01;
 constexpr double kBuriedBaseReachM = 1.0;
+// Enclosed samples of a soup (docs/surface.md): the rising-ray vote runs when fewer than this
+// share of the faces belong to closed components.
+constexpr double kSoupClosedShare = 0.5;
 
 const char* AxisName(UpAxis a) {
   switch (a) {
@@ -73,7 +78,7 @@ void CheckOutputWritable(const std::string& output) {
 double EnclosedOffsetM(double sample_spacing_m) { return std::max(0.05, 0.05 * sample_spacing_m); }
 
 StageInfo SurfaceStageInfo() {
-  return {"viewtour-surface", "0.5.0",
+  return {"viewtour-surface", "0.6.0",
           "mesh file -> cleaned mesh and Poisson-disk surface samples (surface.h5)"};
 }
 
@@ -195,6 +200,7 @@ SurfaceData RunSurface(const SurfaceOptions& opt, const std::string& mesh_path) 
   }
 
   // Ground without labels (docs/surface.md): a geometric terrain classification.
+  bool geometric_terrain = false;  // unlabelled and the classification found a terrain
   {
     const size_t labelled = static_cast<size_t>(
         std::count_if(mesh.face_ground.begin(), mesh.face_ground.end(), [](uint8_t g) { return g != 0; }));
@@ -207,6 +213,7 @@ SurfaceData RunSurface(const SurfaceOptions& opt, const std::string& mesh_path) 
       GroundClassResult gc = ClassifyGround(mesh.vertices, mesh.faces);
       mesh.face_ground = std::move(gc.ground);
       out.stats["ground_faces_geometric"] = static_cast<double>(gc.tagged);
+      geometric_terrain = gc.tagged > 0 && !gc.rejected;
       out.stats["ground_cell_m"] = gc.cell_m;
       double gs = std::chrono::duration<double>(std::chrono::steady_clock::now() - g0).count();
       out.stats["ground_seconds"] = RecordedSeconds(gs);
@@ -279,7 +286,7 @@ SurfaceData RunSurface(const SurfaceOptions& opt, const std::string& mesh_path) 
   };
 
   // Samples on surfaces enclosed by a closed component (docs/surface.md).
-  size_t enclosed = 0, enclosed_tested = 0, coincident_only = 0;
+  size_t enclosed = 0, enclosed_tested = 0, coincident_only = 0, soup_enclosed = 0;
   double enclosed_s = 0;
   if (opt.drop_enclosed) {
     auto e0 = std::chrono::steady_clock::now();
@@ -296,14 +303,35 @@ SurfaceData RunSurface(const SurfaceOptions& opt, const std::string& mesh_path) 
     for (size_t s = 0; s < sampled; ++s)
       if ((coincident[s] || mesh.face_opposite_duplicate[samples.face[s]]) && !er.enclosed[s])
         er.enclosed[s] = 1, ++coincident_only;
-    enclosed = er.enclosed_count + coincident_only;
+    // A reconstructed scene (issue 13): no labels, a terrain found by the geometric
+    // classification, and most faces in no closed component, so the per-component test has
+    // little to test against: the whole-mesh parity vote of rising rays (docs/surface.md).
+    size_t closed_faces = 0;
+    for (size_t f = 0; f < nf; ++f) closed_faces += mesh.component_closed[mesh.face_component[f]] != 0;
+    const double closed_share = nf ? double(closed_faces) / nf : 1.0;
+    out.stats["closed_face_share"] = closed_share;
+    const bool soup = geometric_terrain && closed_share < kSoupClosedShare;
+    if (soup) {
+      std::vector<uint8_t> soup = FindSoupEnclosedSamples(mesh.vertices, mesh.faces, mesh.face_ground, samples.points,
+                                                          sample_normal, er.enclosed,
+                                                          EnclosedOffsetM(opt.sample_spacing_m));
+      for (size_t s = 0; s < sampled; ++s)
+        if (soup[s]) er.enclosed[s] = 1, ++soup_enclosed;
+    }
+    out.stats["enclosed_samples_soup"] = static_cast<double>(soup_enclosed);
+    enclosed = er.enclosed_count + coincident_only + soup_enclosed;
     enclosed_tested = er.tested;
     out.stats["coincident_faces"] = static_cast<double>(coincident_faces);
     drop_marked(er.enclosed);
     enclosed_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - e0).count();
     spdlog::info("enclosed samples: {} of {} dropped ({} inside a closed part of {} ray-tested, "
-                 "{} more on faces coincident with an opposite face; offset {} m) in {:.2f} s",
-                 enclosed, sampled, enclosed - coincident_only, enclosed_tested, coincident_only,
+                 "{} more on faces coincident with an opposite face, {} more inside the soup by the "
+                 "rising-ray vote{}; offset {} m) in {:.2f} s",
+                 enclosed, sampled, er.enclosed_count, enclosed_tested, coincident_only, soup_enclosed,
+                 soup ? fmt::format(", a reconstructed scene: {:.1f}% of the faces in closed parts",
+                                    100 * closed_share)
+                      : fmt::format(", not run: {}", geometric_terrain ? "most faces in closed parts"
+                                                                       : "labelled ground or no terrain"),
                  EnclosedOffsetM(opt.sample_spacing_m), enclosed_s);
   }
   out.stats["enclosed_samples_dropped"] = static_cast<double>(enclosed);

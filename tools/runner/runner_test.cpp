@@ -578,6 +578,14 @@ TEST_F(RunnerTest, SlurmScriptFansOptimizeOutIntoRegionTasksAndAMergeJob) {
   ASSERT_EQ(Viewtour("slurm-script jobs3 --set optimize.regions=1").rc, 0);
   EXPECT_TRUE(fs::exists(dir_ / "jobs3" / "a+1.optimize.sbatch"));
   EXPECT_FALSE(fs::exists(dir_ / "jobs3" / "a+1.optimize.regions.sbatch"));
+  // Only the GA decomposes: a greedy dataset keeps one optimize job (and, as a dataset needing
+  // other jobs, its own jobs for every stage).
+  ASSERT_EQ(Viewtour("slurm-script jobs5 --set b.optimize.solver=greedy").rc, 0);
+  EXPECT_TRUE(fs::exists(dir_ / "jobs5" / "b.surface.sbatch"));
+  EXPECT_NE(Read(dir_ / "jobs5" / "a.optimize.regions.sbatch").find("#SBATCH --array=0-2\n"),
+            std::string::npos);
+  EXPECT_TRUE(fs::exists(dir_ / "jobs5" / "b.optimize.sbatch"));
+  EXPECT_FALSE(fs::exists(dir_ / "jobs5" / "b.optimize.regions.sbatch"));
   // optimize_tasks 1 (--set) is one job as before; the cache keys never see the executor.
   ASSERT_EQ(Viewtour("slurm-script jobs4 --set executor.slurm.optimize_tasks=1").rc, 0);
   EXPECT_TRUE(fs::exists(dir_ / "jobs4" / "a+1.optimize.sbatch"));

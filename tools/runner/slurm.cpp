@@ -54,28 +54,28 @@ bool UsesChunks(Engine& engine, const std::string& stage) {
   return opts.count("range_start") && opts.count("range_size") && opts.count("merge");
 }
 
-// Region tasks per dataset of a decomposed optimize for these datasets (sharing its jobs), 1 for
-// one plain job: executor.slurm.optimize_tasks when the stage declares region_task and
-// merge_parts, capped by the region count when every dataset names one (`regions: N`); datasets
-// that all run monolithic (`regions: 1`) keep one job.
-int RegionTasks(Engine& engine, const std::vector<std::string>& datasets) {
+// Region tasks of a decomposed optimize for one dataset, 1 for one plain job:
+// executor.slurm.optimize_tasks when the stage declares region_task and merge_parts and the
+// dataset's optimize decomposes: solver ga (the only one that does; the others refuse
+// --region_task), not `regions: 1`, not `regions: 0` (auto) with `preset: paper` (auto is for
+// the default preset only); capped by `regions: N`.
+int RegionTasks(Engine& engine, const Dataset& d) {
   const Pipeline& p = engine.pipeline();
   if (p.slurm.optimize_tasks <= 1) return 1;
   const StageDescription& desc = engine.catalog().Get("optimize");
   if (!desc.options.count("region_task") || !desc.options.count("merge_parts")) return 1;
-  long long most = 0;
-  bool any_auto = false;
-  for (const auto& name : datasets) {
-    std::vector<std::string> errors;
-    Invocation inv = Resolve(p, engine.FindDataset(name), desc, engine.stages(), &errors);
-    nlohmann::json r = inv.key_options.contains("regions") ? inv.key_options["regions"]
-                                                           : nlohmann::json(0);
-    long long n = r.is_number_integer() ? r.get<long long>() : 0;
-    if (n <= 0) any_auto = true;
-    most = std::max(most, n);
+  std::vector<std::string> errors;
+  Invocation inv = Resolve(p, d, desc, engine.stages(), &errors);
+  auto option = [&](const std::string& name, const nlohmann::json& fallback) {
+    return inv.key_options.contains(name) ? inv.key_options[name] : fallback;
+  };
+  nlohmann::json regions = option("regions", 0);
+  long long n = regions.is_number_integer() ? regions.get<long long>() : 0;
+  if (option("solver", "ga") != "ga" || n == 1 || (n <= 0 && option("preset", "default") == "paper")) {
+    return 1;
   }
-  if (any_auto) return p.slurm.optimize_tasks;
-  return static_cast<int>(std::min<long long>(p.slurm.optimize_tasks, std::max(1LL, most)));
+  if (n <= 0) return p.slurm.optimize_tasks;
+  return static_cast<int>(std::min<long long>(p.slurm.optimize_tasks, n));
 }
 
 std::string Resources(const SlurmStageSettings& st) {
@@ -111,6 +111,7 @@ SlurmPlan WriteSlurmScripts(Engine& engine, const std::vector<std::string>& data
   std::map<std::string, std::vector<std::string>> groups;  // stage list -> datasets
   std::map<std::string, std::vector<std::string>> stages_of;
   std::map<std::string, std::string> reason_of;  // "dataset/stage"
+  std::map<std::string, int> region_tasks_of;    // dataset -> optimize region tasks
   for (const auto& name : datasets) {
     const Dataset& d = engine.FindDataset(name);
     std::set<std::string> submitted;
@@ -134,6 +135,11 @@ SlurmPlan WriteSlurmScripts(Engine& engine, const std::vector<std::string>& data
       submitted.insert(stage);
       stages_of[d.name].push_back(stage);
       signature += stage + ",";
+      if (stage == "optimize") {
+        // Datasets share the optimize jobs only with the same number of region tasks.
+        region_tasks_of[d.name] = RegionTasks(engine, d);
+        if (region_tasks_of[d.name] > 1) signature += "*" + std::to_string(region_tasks_of[d.name]) + ",";
+      }
     }
     if (signature.empty()) continue;
     if (!groups.count(signature)) group_order.push_back(signature);
@@ -147,7 +153,7 @@ SlurmPlan WriteSlurmScripts(Engine& engine, const std::vector<std::string>& data
     const bool array = members.size() > 1;
     const std::string tag = array ? members.front() + "+" + std::to_string(members.size() - 1) : members.front();
     std::set<std::string> in_group(stages.begin(), stages.end());
-    const int region_tasks = in_group.count("optimize") ? RegionTasks(engine, members) : 1;
+    const int region_tasks = in_group.count("optimize") ? region_tasks_of[members.front()] : 1;
     auto fans_out = [&](const std::string& s) {  // an array of parts + a merge job
       return UsesChunks(engine, s) || (s == "optimize" && region_tasks > 1);
     };

@@ -19,12 +19,17 @@ void* NewEmbreeDevice() {
   return device;
 }
 
-void CommitEmbreeScene(void* scene) {
+void CommitEmbreeScene(void* scene, BvhBuild build) {
+  if (build == BvhBuild::kParallel) {
+    rtcCommitScene(static_cast<RTCScene>(scene));
+    return;
+  }
   tbb::task_arena serial(1);
   serial.execute([&] { rtcCommitScene(static_cast<RTCScene>(scene)); });
 }
 
-RayScene::RayScene(const std::vector<double>& vertices, const std::vector<uint32_t>& faces)
+RayScene::RayScene(const std::vector<double>& vertices, const std::vector<uint32_t>& faces,
+                   BvhBuild build)
     : vertices_(vertices.begin(), vertices.end()), faces_(faces) {
   auto t0 = std::chrono::steady_clock::now();
   RTCDevice device = static_cast<RTCDevice>(NewEmbreeDevice());
@@ -46,7 +51,7 @@ RayScene::RayScene(const std::vector<double>& vertices, const std::vector<uint32
     rtcAttachGeometry(scene, geom);
     rtcReleaseGeometry(geom);
   }
-  CommitEmbreeScene(scene);
+  CommitEmbreeScene(scene, build);
   if (rtcGetDeviceError(device) != RTC_ERROR_NONE) throw Error("embree: scene build failed");
   build_seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }

@@ -18,15 +18,20 @@ namespace viewtour {
 // TBB loop of the process (the stage's own parallel_for included) on one core. Returns an
 // RTCDevice; throws on failure.
 void* NewEmbreeDevice();
-// rtcCommitScene inside a one-thread TBB arena: the BVH build is the single-threaded one the
-// "threads=1" devices made (the same tree whatever --threads), and the caller's threads stay
-// free for the queries.
-void CommitEmbreeScene(void* scene);
+// How a scene's BVH is built. kSerial: rtcCommitScene inside a one-thread TBB arena, the
+// single-threaded build the "threads=1" devices made (the same tree whatever --threads).
+// kParallel: on the caller's TBB threads (about 2x faster on 2 cores); only for callers that
+// ask occlusion questions only: whether some triangle meets a segment does not depend on the
+// tree (each triangle's test is the same arithmetic wherever it sits; robust traversal),
+// whereas the face reported for an exact tie of a first hit could.
+enum class BvhBuild { kSerial, kParallel };
+void CommitEmbreeScene(void* scene, BvhBuild build = BvhBuild::kSerial);
 
 class RayScene {
  public:
   // vertices: V by 3 (flat), faces: F by 3 (flat).
-  RayScene(const std::vector<double>& vertices, const std::vector<uint32_t>& faces);
+  RayScene(const std::vector<double>& vertices, const std::vector<uint32_t>& faces,
+           BvhBuild build = BvhBuild::kSerial);
   ~RayScene();
   RayScene(const RayScene&) = delete;
   RayScene& operator=(const RayScene&) = delete;

@@ -73,7 +73,7 @@ double SegmentTriangleDistance(const Eigen::Vector3d& p, const Eigen::Vector3d& 
 
 SegmentClearance::SegmentClearance(const std::vector<double>& vertices,
                                    const std::vector<uint32_t>& faces)
-    : vertices_(vertices), faces_(faces), scene_(vertices, faces) {}
+    : vertices_(vertices), faces_(faces), scene_(vertices, faces, BvhBuild::kParallel) {}
 
 double SegmentClearance::FaceDistance(uint32_t face, const Eigen::Vector3d& p,
                                       const Eigen::Vector3d& q) const {

@@ -24,7 +24,9 @@ double SegmentTriangleDistance(const Eigen::Vector3d& p, const Eigen::Vector3d& 
 
 class SegmentClearance {
  public:
-  // vertices: V by 3 (flat), faces: F by 3 (flat), as in surface.h5. Keeps a copy.
+  // vertices: V by 3 (flat), faces: F by 3 (flat), as in surface.h5. Keeps a copy. The BVH is
+  // built on all threads: occlusion, distances and the faces near a point (whose minimum is
+  // taken) do not depend on the tree.
   SegmentClearance(const std::vector<double>& vertices, const std::vector<uint32_t>& faces);
 
   // True iff the segment a–b keeps at least `clearance` (≥ 0) from every triangle; with

@@ -132,7 +132,7 @@ EnclosedSamplesResult FindEnclosedSamples(const std::vector<double>& vertices,
     rtcReleaseGeometry(geom);
     if (id != c) throw Error("embree: unexpected geometry id");
   }
-  CommitEmbreeScene(scene);
+  CommitEmbreeScene(scene, BvhBuild::kParallel);  // crossings counted: any tree
   if (rtcGetDeviceError(device) != RTC_ERROR_NONE) throw Error("embree: scene build failed");
 
   // Three fixed, generic directions (a majority vote protects against rays grazing edges).
@@ -220,7 +220,7 @@ std::vector<uint8_t> FindSoupEnclosedSamples(const std::vector<double>& vertices
   rtcCommitGeometry(geom);
   rtcAttachGeometry(scene, geom);
   rtcReleaseGeometry(geom);
-  CommitEmbreeScene(scene);
+  CommitEmbreeScene(scene, BvhBuild::kParallel);  // crossings counted: any tree
   if (rtcGetDeviceError(device) != RTC_ERROR_NONE) throw Error("embree: scene build failed");
   // Rising directions (elevations about 35, 42, 50, 56, 62 deg) at generic azimuths.
   static const double kDirs[kSoupDirections][3] = {{0.8012, 0.1431, 0.5812},

@@ -234,8 +234,9 @@ CoverageChunk ComputeCoverage(const VisibilityOptions& opt, const SurfaceData& s
   out.num_viewpoints = n, out.num_directions = A, out.num_samples = m;
   out.min_distance = min_distance, out.max_distance = max_distance;
 
-  // The shared scene (common/ray_scene.cpp); its RTCScene casts the streams below.
-  const RayScene scene(surface.vertices, surface.faces);
+  // The shared scene (common/ray_scene.cpp); its RTCScene casts the streams below. Occlusion
+  // only, so the BVH is built on all threads (the answers do not depend on the tree).
+  const RayScene scene(surface.vertices, surface.faces, BvhBuild::kParallel);
   const RTCScene rtc_scene = static_cast<RTCScene>(scene.embree_scene());
   out.build_seconds = scene.build_seconds();
   SampleGrid grid(surface.points, std::max(max_distance / 2, 1.0));

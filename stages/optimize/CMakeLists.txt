@@ -19,3 +19,8 @@ if(test_sources)
     VIEWTOUR_OPTIMIZE_TESTDATA="${CMAKE_CURRENT_SOURCE_DIR}/testdata")
   gtest_discover_tests(optimize_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
 endif()
+
+# Measuring tool (issue 15): re-optimizes a solution's tour alone for a long time; times the tour
+# search on synthetic tours (tools/bench-tour).
+add_executable(viewtour-tour-reopt tour_reopt_main.cpp)
+target_link_libraries(viewtour-tour-reopt PRIVATE viewtour_optimize_lib)

@@ -342,6 +342,11 @@ struct Ga {
                             {static_cast<double>(g), best.penalized, mean, RecordedSeconds(Since(t0))});
     };
     record(0);
+    // A large tour gets the final polish: the generations stop earlier to leave it time.
+    const bool polish = opt.tour_kicks > 0 && best.tour.size() >= Work::kLargeTour;
+    if (polish && opt.time_limit_s > 0 && !OutOfTime())
+      deadline.MoveTo(t0 + std::chrono::duration_cast<Clock::duration>(
+                               std::chrono::duration<double>(kPolishShare * opt.time_limit_s)));
     for (int g = 1; g <= opt.generations; ++g) {
       // Rank-based mating pool (linear ranking, sampling with replacement).
       std::vector<int> order(N);
@@ -421,6 +426,24 @@ struct Ga {
       }
     }
     Work& w = works.local();
+    if (polish) {
+      // The final tour polish: the iterated scalable tour search on the best individual's tour
+      // (same stops and photos), kept when it ranks better (with a limited battery: by the
+      // optimal split's F). Under a time limit it ends by the usual deadline.
+      Deadline until = DeadlineOf(opt, t0);
+      w.set_deadline(&until);
+      w.Load(best);
+      Rng rng = MakeRng(opt.seed, 0x706f6c697368ull, 0);
+      const int kicks = static_cast<int>(std::min<size_t>(
+          kPolishKicksMax, static_cast<size_t>(kPolishKicksPerStop) * best.tour.size()));
+      w.TourKicks(rng, kicks);
+      Individual polished = w.Export();
+      w.set_deadline(&deadline);
+      if (polished.penalized < best.penalized - 1e-12) {
+        best = std::move(polished);
+        record(generations_done + 1);  // one more history row: the polish
+      }
+    }
     w.Load(best);
     result.solution = w.ToSolution();
     result.internal_fitness = best.fitness;

@@ -60,6 +60,12 @@ SolveResult RunGa(const Instance& instance, const GaOptions& options);
 
 // The share of time_limit_s at which the GA's deadline falls (the rest: building the solution).
 constexpr double kTimeLimitShare = 0.98;
+// Tours of Work::kLargeTour stops or more (with tour_kicks > 0): the generations end at this
+// share of the limit and the rest goes to the final tour polish of the best individual
+// (kPolishKicksPerStop kicks per stop, at most kPolishKicksMax; all of them without a limit).
+constexpr double kPolishShare = 0.85;
+constexpr int kPolishKicksPerStop = 20;
+constexpr int kPolishKicksMax = 100000;
 
 struct GreedyOptions {
   const Deadline* deadline = nullptr;  // polled by the loops (null: none)

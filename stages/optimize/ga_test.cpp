@@ -4,6 +4,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -243,6 +244,141 @@ TEST(Ga, DistantTimeLimitChangesNothing) {
   EXPECT_EQ(a.solution.tour, b.solution.tour);
   EXPECT_EQ(a.solution.photos, b.solution.photos);
   EXPECT_EQ(a.internal_fitness, b.internal_fitness);
+}
+
+// ---- The scalable tour search (tours of Work::kLargeTour stops or more).
+
+// A tour through every usable viewpoint of a 320-viewpoint synthetic instance (cheapest
+// insertion in index order, then random swaps t[i] <-> t[i+2] that keep every step an edge),
+// one photo per stop.
+struct BigTour {
+  Instance in;
+  Individual ind;
+};
+BigTour MakeBigTour(uint64_t seed) {
+  BigTour b{Build(MakeSynthetic(seed, 320, 1, 4, 14, 0.05)), {}};
+  Helpers helpers(b.in, 10);
+  Work w(helpers);
+  Individual empty;
+  empty.tour = {0};
+  empty.mask = {0};
+  w.Load(empty);
+  for (uint32_t k : helpers.usable_list)
+    if (!w.OnTour(k)) w.InsertAnyhow(k);
+  b.ind.tour = w.tour();
+  std::vector<uint32_t>& t = b.ind.tour;
+  Rng rng = MakeRng(seed, 1, 1);
+  auto ok = [&](size_t i) {
+    for (size_t u = i - 1; u <= i + 1; ++u)
+      if (!std::isfinite(b.in.StepEnergy(t[u % t.size()], t[(u + 1) % t.size()]))) return false;
+    return true;
+  };
+  for (int r = 0; r < 200; ++r) {
+    size_t i = 1 + rng() % (t.size() - 3);
+    std::swap(t[i], t[i + 2]);
+    if (!ok(i) || !ok(i + 2)) std::swap(t[i], t[i + 2]);
+  }
+  b.ind.mask.assign(t.size(), 1);
+  b.ind.mask[0] = 0;
+  return b;
+}
+
+double TourEnergy(const Instance& in, const std::vector<uint32_t>& t) {
+  double e = 0;
+  for (size_t i = 0; i < t.size(); ++i) e += in.StepEnergy(t[i], t[(i + 1) % t.size()]);
+  return e;
+}
+
+std::vector<uint32_t> Sorted(std::vector<uint32_t> v) {
+  std::sort(v.begin(), v.end());
+  return v;
+}
+
+// The scalable search keeps the stops, lowers the energy, keeps its running energy exact, and
+// ends where the classic search (first improvement over the whole tour) finds no move either.
+TEST(TourSearch, ScalableSearchReachesALocalOptimumOfTheClassicMoves) {
+  for (uint64_t seed : {3, 4}) {
+    BigTour b = MakeBigTour(seed);
+    ASSERT_GE(b.ind.tour.size(), Work::kLargeTour) << "the instance must exercise the scalable search";
+    Helpers helpers(b.in, 10);
+    Work w(helpers);
+    w.Load(b.ind);
+    const double before = w.energy();
+    ASSERT_TRUE(std::isfinite(before));
+    EXPECT_TRUE(w.TourLocalSearch());  // the dispatch takes the scalable search here
+    EXPECT_GT(w.tour_moves(), 0);
+    EXPECT_LT(w.energy(), before);
+    EXPECT_EQ(w.tour()[0], 0u);
+    EXPECT_EQ(Sorted(w.tour()), Sorted(b.ind.tour));
+    EXPECT_NEAR(w.energy(), TourEnergy(b.in, w.tour()), 1e-6 * before);
+    Evaluation ev = Evaluate(b.in, w.ToSolution());
+    EXPECT_NEAR(ev.energy_j, w.energy(), 1e-6 * before);
+    EXPECT_NEAR(ev.fitness, w.Fitness(), 1e-9);
+    const std::vector<uint32_t> optimum = w.tour();
+    EXPECT_FALSE(w.TourLocalSearchClassic()) << "seed " << seed;
+    EXPECT_EQ(w.tour(), optimum);
+    // From the same start the classic search (100 moves per call) stops far higher.
+    Work c(helpers);
+    c.Load(b.ind);
+    c.TourLocalSearchClassic();
+    EXPECT_GT(c.energy(), w.energy());
+  }
+}
+
+// The scalable kicks never raise the energy, undo rejected kicks exactly (the running energy
+// stays the recomputed one), and are deterministic for a seed.
+TEST(TourSearch, ScalableKicksNeverRaiseTheEnergyAndRepeat) {
+  BigTour b = MakeBigTour(5);
+  Helpers helpers(b.in, 10);
+  std::vector<uint32_t> first;
+  for (int run = 0; run < 2; ++run) {
+    Work w(helpers);
+    w.Load(b.ind);
+    w.TourLocalSearch();
+    const double local = w.energy();
+    Rng rng = MakeRng(9, 9, 9);
+    w.TourKicks(rng, 3000);
+    EXPECT_LE(w.energy(), local + 1e-9);
+    EXPECT_EQ(Sorted(w.tour()), Sorted(b.ind.tour));
+    EXPECT_EQ(w.tour()[0], 0u);
+    EXPECT_NEAR(w.energy(), TourEnergy(b.in, w.tour()), 1e-6 * local);
+    if (run == 0) first = w.tour();
+    else EXPECT_EQ(w.tour(), first);
+  }
+}
+
+// The GA on an instance whose tours take the scalable search and the final polish: its running
+// figures still agree with the evaluator, with an unlimited and a limited battery.
+TEST(TourSearch, GaWithLargeToursAgreesWithEvaluator) {
+  Synthetic syn = MakeSynthetic(8, 400, 1, 400, 14, 0.0125);
+  for (double budget : {0.0, 30000.0}) {
+    Instance in = BuildInstance(syn.vp, syn.vis, syn.graph, {}, SortieParams{budget, 20});
+    GaOptions o = Preset("default", 4);
+    o.generations = 2;
+    SolveResult r = RunGa(in, o);
+    ASSERT_GE(r.solution.tour.size(), Work::kLargeTour) << "budget " << budget;
+    Evaluation ev = Evaluate(in, r.solution);
+    EXPECT_TRUE(ev.feasible) << budget << ": " << (ev.violations.empty() ? "" : ev.violations[0]);
+    EXPECT_NEAR(r.internal_fitness, ev.fitness, 1e-9) << "budget " << budget;
+    EXPECT_NEAR(r.history[r.history.size() - 3], ev.fitness, 1e-9) << "budget " << budget;
+  }
+}
+
+// An expired deadline stops the scalable search and kicks at once, leaving the tour as it was.
+TEST(TourSearch, ExpiredDeadlineStopsTheScalableSearch) {
+  BigTour b = MakeBigTour(6);
+  Helpers helpers(b.in, 10);
+  Work w(helpers);
+  Deadline past(Deadline::Clock::now());
+  w.set_deadline(&past);
+  w.Load(b.ind);
+  const double before = w.energy();
+  w.TourLocalSearch();
+  Rng rng = MakeRng(1, 1, 1);
+  w.TourKicks(rng, 100);
+  // At most the first 63 queued stops were looked at before the first poll.
+  EXPECT_LE(w.tour_moves(), 63);
+  EXPECT_NEAR(w.energy(), TourEnergy(b.in, w.tour()), 1e-6 * before);
 }
 
 // ---- The stage as a process.

@@ -193,9 +193,9 @@ int RunSynthetic(const Args& a) {
   w.TourLocalSearchClassic();
   std::printf("classic  one call from the start: %.4f s, energy %.1f J (-%.2f%%)\n", Since(t0), w.energy(), pct(w.energy()));
   int calls = 1;
-  while (Since(t0) < 300 && w.TourLocalSearchClassic()) ++calls;
+  while (Since(t0) < 120 && w.TourLocalSearchClassic()) ++calls;
   std::printf("classic  to its local optimum: %.3f s (%d calls%s), energy %.1f J (-%.2f%%)\n", Since(t0), calls,
-              Since(t0) >= 300 ? ", stopped at 300 s" : "", w.energy(), pct(w.energy()));
+              Since(t0) >= 120 ? ", stopped at 120 s" : "", w.energy(), pct(w.energy()));
   w.Load(ind);
   long long m0 = w.tour_moves();
   t0 = Clock::now();
@@ -242,7 +242,7 @@ int RunReopt(const Args& a) {
   Rng rng = MakeRng(a.seed, 15, 0);
   auto t0 = Clock::now();
   long long kicks = 0;
-  const long long m0 = w.tour_moves();
+  const long long m0 = w.tour_moves(), k0 = w.tour_kicks();
   // In rounds of 10,000 kicks (the deadline is polled inside each).
   const long long total = a.kicks < 0 ? (1LL << 62) : a.kicks;
   while (kicks < total && !w.OutOfTime()) {
@@ -256,9 +256,8 @@ int RunReopt(const Args& a) {
   Evaluation after = Evaluate(in, after_sol);
   std::printf("tour-reopt: %s: %zu stops, %lld photos, %s battery\n", a.solution.c_str(), sd.tour.size() - 1,
               static_cast<long long>(w.photos()), in.limited() ? "limited" : "unlimited");
-  std::printf("method: iterated scalable tour search, %s%lld kicks in %.1f s (%lld moves), seed %llu\n",
-              a.kicks < 0 ? "up to " : "", a.kicks < 0 ? kicks : a.kicks, seconds, w.tour_moves() - m0,
-              static_cast<unsigned long long>(a.seed));
+  std::printf("method: iterated scalable tour search, %lld kicks in %.1f s (%lld moves), seed %llu\n",
+              w.tour_kicks() - k0, seconds, w.tour_moves() - m0, static_cast<unsigned long long>(a.seed));
   std::printf("giant tour energy (closed, hover included): before %.1f J, after %.1f J, improvement %.3f%%\n", giant0,
               giant1, 100 * (giant0 - giant1) / giant0);
   std::printf("evaluated plan (%s): E before %.1f J, after %.1f J (%.3f%%); F before %.9f, after %.9f; feasible %s -> %s\n",

@@ -595,6 +595,10 @@ void Work::Repair(Rng* rng, bool allow_insert) {
 }
 
 bool Work::TourLocalSearch() {
+  return tour_.size() >= kLargeTour ? TourLocalSearchScalable() : TourLocalSearchClassic();
+}
+
+bool Work::TourLocalSearchClassic() {
   const size_t s = tour_.size();
   log_.clear();
   if (s < 3) return false;
@@ -718,6 +722,7 @@ bool Work::TourLocalSearch() {
 
 bool Work::TourKicks(Rng& rng, int kicks) {
   const size_t s = tour_.size();
+  if (s >= kLargeTour) return TourKicksScalable(rng, kicks);
   if (s < 8 || kicks <= 0) return false;
   TourLocalSearch();
   std::vector<uint32_t> best = tour_;
@@ -754,6 +759,386 @@ bool Work::TourKicks(Rng& rng, int kicks) {
       energy_ = best_e;
     }
   }
+  log_.clear();
+  return any;
+}
+
+// ---- The scalable tour search ----------------------------------------------------------------
+namespace {
+constexpr double kTourEps = 1e-6;  // J: a move must gain more (prefix-sum rounding stays far below)
+}  // namespace
+
+double Work::TsEdge(uint32_t i, uint32_t j) {
+  const uint64_t key = static_cast<uint64_t>(i) << 32 | j;
+  auto& slot = ts_.cache[(key * 0x9e3779b97f4a7c15ull) >> 49];  // 2^15 slots
+  if (slot.first != key) slot = {key, Edge(i, j)};
+  return slot.second;
+}
+
+void Work::TsBegin() {
+  if (ts_.cache.empty()) ts_.cache.assign(size_t{1} << 15, {UINT64_MAX, 0.0});
+  ts_.queued.assign(in_.num_viewpoints, 0);
+  ts_.queue.clear();
+  ts_.head = 0;
+  ts_.logging = false;
+  ts_.undo.clear();
+  ts_.undo_values.clear();
+  ts_.undo_len.clear();
+  TsRebuild();
+}
+
+// Exact prefix sums from scratch (the Fenwick trees emptied).
+void Work::TsRebuild() {
+  const std::vector<uint32_t>& t = tour_;
+  const size_t s = t.size();
+  for (int c = 0; c < 3; ++c) {
+    ts_.base[c].assign(s, 0);
+    ts_.fen[c].assign(s + 1, 0);
+    ts_.add[c].assign(s + 1, 0);
+  }
+  for (size_t r = 1; r < s; ++r) {
+    double f = TsEdge(t[r - 1], t[r]), b = TsEdge(t[r], t[r - 1]);
+    bool finite = std::isfinite(b);
+    ts_.base[0][r] = ts_.base[0][r - 1] + f;
+    ts_.base[1][r] = ts_.base[1][r - 1] + (finite ? b : 0.0);
+    ts_.base[2][r] = ts_.base[2][r - 1] + (finite ? 0.0 : 1.0);
+  }
+  ts_.refreshes = 0;
+}
+
+double Work::TsValue(int c, size_t r) const {
+  double v = ts_.base[c][r];
+  for (size_t x = r + 1; x > 0; x -= x & (~x + 1)) v += ts_.fen[c][x];
+  return v;
+}
+
+void Work::TsNext(size_t hi, double out[3]) const {
+  for (int c = 0; c < 3; ++c) out[c] = hi + 1 < tour_.size() ? TsValue(c, hi + 1) : 0.0;
+}
+
+// Positions lo..hi (lo >= 1) have new stops: their prefix values from the one before, then the
+// steps after hi shift by the change at hi + 1 (one Fenwick update per sum).
+void Work::TsRefresh(size_t lo, size_t hi, const double old_next[3]) {
+  const std::vector<uint32_t>& t = tour_;
+  const size_t s = t.size();
+  if (++ts_.refreshes >= 4096) {  // bounds the rounding the updates accumulate
+    TsRebuild();
+    return;
+  }
+  double prev[3], shift[3];  // shift: the Fenwick prefix at r, walked along the range
+  for (int c = 0; c < 3; ++c) {
+    prev[c] = TsValue(c, lo - 1);
+    shift[c] = prev[c] - ts_.base[c][lo - 1];
+  }
+  auto step = [&](size_t r, double out[3]) {  // the step into position r
+    double f = TsEdge(t[r - 1], t[r]), b = TsEdge(t[r], t[r - 1]);
+    bool finite = std::isfinite(b);
+    out[0] = f, out[1] = finite ? b : 0.0, out[2] = finite ? 0.0 : 1.0;
+  };
+  double d[3];
+  for (size_t r = lo; r <= hi; ++r) {
+    step(r, d);
+    for (int c = 0; c < 3; ++c) {
+      prev[c] += d[c];
+      shift[c] += ts_.add[c][r + 1];
+      ts_.base[c][r] = prev[c] - shift[c];
+    }
+  }
+  if (hi + 1 < s) {
+    step(hi + 1, d);
+    for (int c = 0; c < 3; ++c) {
+      double delta = prev[c] + d[c] - old_next[c];
+      if (delta == 0) continue;
+      ts_.add[c][hi + 2] += delta;
+      for (size_t x = hi + 2; x <= s; x += x & (~x + 1)) ts_.fen[c][x] += delta;
+    }
+  }
+}
+
+void Work::TsPush(uint32_t k) {
+  if (ts_.queued[k]) return;
+  ts_.queued[k] = 1;
+  ts_.queue.push_back(k);
+}
+
+// Positions lo..hi are about to change.
+void Work::TsSave(size_t lo, size_t hi) {
+  if (ts_.logging) {
+    ts_.undo.push_back({lo, ts_.undo_values.size()});
+    ts_.undo_len.push_back(hi - lo + 1);
+    ts_.undo_values.insert(ts_.undo_values.end(), tour_.begin() + static_cast<std::ptrdiff_t>(lo),
+                           tour_.begin() + static_cast<std::ptrdiff_t>(hi + 1));
+  }
+  TsNext(hi, ts_.pending);
+  ++ts_.moves;
+}
+
+// Positions lo..hi have changed (after TsSave(lo, hi)).
+void Work::TsPositions(size_t lo, size_t hi) {
+  for (size_t r = lo; r <= hi; ++r) pos_[tour_[r]] = static_cast<int32_t>(r);
+  TsRefresh(lo, hi, ts_.pending);
+}
+
+void Work::TsUndo() {
+  for (size_t u = ts_.undo.size(); u-- > 0;) {
+    auto [lo, offset] = ts_.undo[u];
+    const size_t len = ts_.undo_len[u];
+    TsNext(lo + len - 1, ts_.pending);
+    std::copy(ts_.undo_values.begin() + static_cast<std::ptrdiff_t>(offset),
+              ts_.undo_values.begin() + static_cast<std::ptrdiff_t>(offset + len),
+              tour_.begin() + static_cast<std::ptrdiff_t>(lo));
+    TsPositions(lo, lo + len - 1);
+  }
+  ts_.undo.clear();
+  ts_.undo_values.clear();
+  ts_.undo_len.clear();
+}
+
+// The moves at stop a, first improvement; applies one and queues the stops whose edges changed.
+bool Work::TsImprove(uint32_t a) {
+  std::vector<uint32_t>& t = tour_;
+  const size_t s = t.size();
+  const size_t i = static_cast<size_t>(pos_[a]);
+  auto E = [&](uint32_t x, uint32_t y) { return TsEdge(x, y); };
+  auto push = [&](std::initializer_list<uint32_t> list) {
+    for (uint32_t k : list) TsPush(k);
+  };
+
+  // Or-opt: the segment t[i0..j0] (1 <= i0 <= j0 < s, at most 3 stops) moved between t[g] and
+  // t[g+1], forwards or reversed.
+  auto or_opt = [&](size_t i0, size_t j0, size_t only_g) {
+    const uint32_t h = t[i0], e = t[j0], pv = t[i0 - 1], nx = t[(j0 + 1) % s];
+    const double close = E(pv, nx);
+    if (!std::isfinite(close)) return false;
+    const double gain = E(pv, h) + E(e, nx) - close;
+    if (!(gain > kTourEps)) return false;
+    double inner_f = 0, inner_b = 0;
+    for (size_t r = i0; r < j0; ++r) inner_f += E(t[r], t[r + 1]), inner_b += E(t[r + 1], t[r]);
+    const double rev_extra = inner_b - inner_f;
+    auto try_at = [&](size_t g) {
+      if (g + 1 >= i0 && g <= j0) return false;  // inside or right before the segment
+      const uint32_t tg = t[g], tg1 = t[(g + 1) % s];
+      const double base = E(tg, tg1);
+      double cost = E(tg, h) + E(e, tg1) - base;
+      bool rev = false;
+      if (j0 > i0 && std::isfinite(rev_extra)) {
+        double rc = E(tg, e) + E(h, tg1) - base + rev_extra;
+        if (rc < cost) cost = rc, rev = true;
+      }
+      if (!(std::isfinite(cost) && cost < gain - kTourEps)) return false;
+      const size_t len = j0 - i0 + 1;
+      size_t lo, hi, at;
+      if (g < i0) {
+        lo = g + 1, hi = j0, at = g + 1;
+        TsSave(lo, hi);
+        std::rotate(t.begin() + static_cast<std::ptrdiff_t>(g + 1), t.begin() + static_cast<std::ptrdiff_t>(i0),
+                    t.begin() + static_cast<std::ptrdiff_t>(j0 + 1));
+      } else {
+        lo = i0, hi = g, at = g + 1 - len;
+        TsSave(lo, hi);
+        std::rotate(t.begin() + static_cast<std::ptrdiff_t>(i0), t.begin() + static_cast<std::ptrdiff_t>(j0 + 1),
+                    t.begin() + static_cast<std::ptrdiff_t>(g + 1));
+      }
+      if (rev)
+        std::reverse(t.begin() + static_cast<std::ptrdiff_t>(at), t.begin() + static_cast<std::ptrdiff_t>(at + len));
+      TsPositions(lo, hi);
+      energy_ += cost - gain;
+      push({pv, nx, h, e, tg, tg1});
+      return true;
+    };
+    if (only_g != SIZE_MAX) return try_at(only_g);
+    auto before = [&](uint32_t y) {  // g such that t[g + 1] == y
+      return pos_[y] == 0 ? s - 1 : static_cast<size_t>(pos_[y]) - 1;
+    };
+    for (uint32_t x : h_.in_nbr[h]) {
+      if (pos_[x] >= 0 && try_at(static_cast<size_t>(pos_[x]))) return true;
+    }
+    for (uint32_t y : h_.out_nbr[e]) {
+      if (pos_[y] >= 0 && try_at(before(y))) return true;
+    }
+    if (j0 > i0) {
+      for (uint32_t x : h_.in_nbr[e]) {
+        if (pos_[x] >= 0 && try_at(static_cast<size_t>(pos_[x]))) return true;
+      }
+      for (uint32_t y : h_.out_nbr[h]) {
+        if (pos_[y] >= 0 && try_at(before(y))) return true;
+      }
+    }
+    return false;
+  };
+  if (i >= 1) {
+    for (size_t len = 1; len <= 3; ++len) {
+      if (i + len - 1 < s && or_opt(i, i + len - 1, SIZE_MAX)) return true;     // a heads the segment
+      if (len > 1 && i >= len && or_opt(i - len + 1, i, SIZE_MAX)) return true;  // a ends it
+    }
+  }
+  // ... and a as the insertion point: a segment whose first stop (flown forwards) or last stop
+  // (flown reversed) is a cheap out-neighbour y of a, moved between a and its successor.
+  for (uint32_t y : h_.out_nbr[a]) {
+    if (pos_[y] <= 0) continue;
+    const size_t j = static_cast<size_t>(pos_[y]);
+    for (size_t len = 1; len <= 3; ++len) {
+      if (j + len - 1 < s && or_opt(j, j + len - 1, i)) return true;
+      if (len > 1 && j >= len && or_opt(j - len + 1, j, i)) return true;
+    }
+  }
+
+  // 2-opt: drop t_p -> t_{p+1} and t_q -> t_{q+1} (0 <= p, p + 2 <= q < s), reverse t[p+1..q].
+  auto two_opt = [&](size_t p, size_t q) {
+    if (TsValue(2, q) - TsValue(2, p + 1) > 0.5) return false;
+    const uint32_t tp = t[p], tp1 = t[p + 1], tq = t[q], tq1 = t[(q + 1) % s];
+    const double add = E(tp, tq) + E(tp1, tq1) + (TsValue(1, q) - TsValue(1, p + 1));
+    const double rem = E(tp, tp1) + E(tq, tq1) + (TsValue(0, q) - TsValue(0, p + 1));
+    if (!(std::isfinite(add) && add < rem - kTourEps)) return false;
+    TsSave(p + 1, q);
+    std::reverse(t.begin() + static_cast<std::ptrdiff_t>(p + 1), t.begin() + static_cast<std::ptrdiff_t>(q + 1));
+    TsPositions(p + 1, q);
+    energy_ += add - rem;
+    push({tp, tp1, tq, tq1});
+    return true;
+  };
+  for (uint32_t y : h_.out_nbr[a]) {  // a = t_p, y = t_q
+    if (pos_[y] < 0) continue;
+    size_t q = static_cast<size_t>(pos_[y]);
+    if (q >= i + 2 && two_opt(i, q)) return true;
+  }
+  if (i >= 1) {
+    for (uint32_t y : h_.out_nbr[a]) {  // a = t_{p+1}, y = t_{q+1}
+      if (pos_[y] < 0) continue;
+      size_t q = pos_[y] == 0 ? s - 1 : static_cast<size_t>(pos_[y]) - 1;
+      if (q >= i + 1 && two_opt(i - 1, q)) return true;
+    }
+  }
+  for (uint32_t x : h_.in_nbr[a]) {  // a = t_q, x = t_p
+    if (pos_[x] < 0 || i < 2) continue;
+    size_t p = static_cast<size_t>(pos_[x]);
+    if (p + 2 <= i && two_opt(p, i)) return true;
+  }
+  {
+    const size_t q = i == 0 ? s - 1 : i - 1;  // a = t_{q+1}, x = t_{p+1}
+    for (uint32_t x : h_.in_nbr[a]) {
+      if (pos_[x] <= 0) continue;
+      size_t p = static_cast<size_t>(pos_[x]) - 1;
+      if (p + 2 <= q && two_opt(p, q)) return true;
+    }
+  }
+
+  // Or-3opt segment swap: a | t[i+1..q-1] | t[q..k] | t[k+1] -> a, t[q..k], t[i+1..q-1], t[k+1]
+  // (no reversal), with y = t_q a cheap out-neighbour of a and z = t_k a cheap in-neighbour of
+  // t_{i+1}; the first partial gain must be positive.
+  if (i + 2 < s) {
+    const uint32_t a1 = t[i + 1];
+    const double e_a_a1 = E(a, a1);
+    for (uint32_t y : h_.out_nbr[a]) {
+      if (pos_[y] < 0) continue;
+      const size_t q = static_cast<size_t>(pos_[y]);
+      if (q < i + 2) continue;
+      const uint32_t tq0 = t[q - 1];
+      const double g1 = e_a_a1 + E(tq0, y) - E(a, y);
+      if (!(g1 > kTourEps)) continue;
+      for (uint32_t z : h_.in_nbr[a1]) {
+        if (pos_[z] < 0) continue;
+        const size_t k = static_cast<size_t>(pos_[z]);
+        if (k < q) continue;
+        const uint32_t tk1 = t[(k + 1) % s];
+        const double delta = E(z, a1) + E(tq0, tk1) - E(z, tk1) - g1;
+        if (!(std::isfinite(delta) && delta < -kTourEps)) continue;
+        TsSave(i + 1, k);
+        std::rotate(t.begin() + static_cast<std::ptrdiff_t>(i + 1), t.begin() + static_cast<std::ptrdiff_t>(q),
+                    t.begin() + static_cast<std::ptrdiff_t>(k + 1));
+        TsPositions(i + 1, k);
+        energy_ += delta;
+        push({a, a1, tq0, y, z, tk1});
+        return true;
+      }
+    }
+  }
+  return false;
+}
+
+void Work::TsRun() {
+  size_t polled = 0;
+  // A safety cap on the moves of one run (each strictly lowers the energy, so it never binds in
+  // practice).
+  long long cap = 100LL * static_cast<long long>(tour_.size()) + 10000;
+  while (ts_.head < ts_.queue.size()) {
+    if ((++polled & 63) == 0 && OutOfTime()) break;
+    const uint32_t a = ts_.queue[ts_.head++];
+    ts_.queued[a] = 0;
+    if (pos_[a] >= 0 && TsImprove(a) && --cap <= 0) break;
+    if (ts_.head > 4096 && ts_.head * 2 > ts_.queue.size()) {
+      ts_.queue.erase(ts_.queue.begin(), ts_.queue.begin() + static_cast<std::ptrdiff_t>(ts_.head));
+      ts_.head = 0;
+    }
+  }
+  for (size_t r = ts_.head; r < ts_.queue.size(); ++r) ts_.queued[ts_.queue[r]] = 0;
+  ts_.queue.clear();
+  ts_.head = 0;
+}
+
+bool Work::TourLocalSearchScalable() {
+  log_.clear();
+  if (tour_.size() < 4) return false;
+  TsBegin();
+  const long long moves0 = ts_.moves;
+  // Passes over every stop until one applies no move (don't-look bits within a pass; the next
+  // pass catches moves whose stops were not queued).
+  for (int pass = 0; pass < 20 && !OutOfTime(); ++pass) {
+    const long long before = ts_.moves;
+    for (uint32_t k : tour_) TsPush(k);
+    TsRun();
+    if (ts_.moves == before) break;
+  }
+  energy_ = RecomputeEnergy();
+  return ts_.moves != moves0;
+}
+
+bool Work::TourKicksScalable(Rng& rng, int kicks) {
+  const size_t s = tour_.size();
+  if (s < 8 || kicks <= 0) return false;
+  TourLocalSearchScalable();
+  TsBegin();
+  bool any = false;
+  std::vector<uint32_t>& t = tour_;
+  const size_t max_len = std::min<size_t>(50, std::max<size_t>(3, s / 4));
+  // `kicks` counts the kicks tried; a draw whose new steps cannot be flown is drawn again (at
+  // most 100 draws per kick).
+  long long draws = 100LL * kicks;
+  for (int kick = 0; kick < kicks && draws > 0 && !OutOfTime(); --draws) {
+    // Double bridge without reversal: t_i | B | C | t_{k+1} -> t_i, C, B, t_{k+1}, B = t[i+1..j]
+    // and C = t[j+1..k] of 1 to max_len stops each, at a random place. Its three new steps must
+    // have a finite cost (an edge; with a limited battery also a landing between sorties); most
+    // random draws on a sparse graph fail that test, which costs three lookups.
+    const size_t lb = 1 + rng() % max_len, lc = 1 + rng() % max_len;
+    if (lb + lc + 1 >= s) continue;
+    const size_t i = rng() % (s - lb - lc), j = i + lb, k = j + lc;
+    const uint32_t ti = t[i], ti1 = t[i + 1], tj = t[j], tj1 = t[j + 1], tk = t[k], tk1 = t[(k + 1) % s];
+    const double add = TsEdge(ti, tj1) + TsEdge(tk, ti1) + TsEdge(tj, tk1);
+    if (!std::isfinite(add)) continue;
+    ++kick;
+    ++ts_.kicks;
+    const double rem = TsEdge(ti, ti1) + TsEdge(tj, tj1) + TsEdge(tk, tk1);
+    const double e_before = energy_;
+    ts_.logging = true;
+    TsSave(i + 1, k);
+    std::rotate(t.begin() + static_cast<std::ptrdiff_t>(i + 1), t.begin() + static_cast<std::ptrdiff_t>(j + 1),
+                t.begin() + static_cast<std::ptrdiff_t>(k + 1));
+    TsPositions(i + 1, k);
+    energy_ += add - rem;
+    for (uint32_t v : {ti, ti1, tj, tj1, tk, tk1}) TsPush(v);
+    TsRun();
+    if (energy_ < e_before - kTourEps) {
+      any = true;
+    } else {
+      TsUndo();
+      energy_ = e_before;
+    }
+    ts_.logging = false;
+    ts_.undo.clear();
+    ts_.undo_values.clear();
+    ts_.undo_len.clear();
+  }
+  energy_ = RecomputeEnergy();
   log_.clear();
   return any;
 }

@@ -36,6 +36,11 @@ class Deadline {
     return true;
   }
   bool set() const { return set_; }
+  // Moves the deadline (only while no thread polls it).
+  void MoveTo(Clock::time_point at) {
+    set_ = true;
+    at_ = at;
+  }
 
  private:
   bool set_ = false;
@@ -135,11 +140,30 @@ class Work {
   // cheapest-energy viewpoint that can see it. `rng` randomizes the sample order (may be null).
   void Repair(Rng* rng, bool allow_insert = true);
   // Tour local search: or-opt (segments 1-3), or-3opt segment swap without reversal, 2-opt with
-  // the reversed segment's cost from prefix sums. Returns true if the tour changed.
+  // the reversed segment's cost from prefix sums. Returns true if the tour changed. Tours of
+  // kLargeTour stops or more take the scalable search, shorter ones the classic one.
   bool TourLocalSearch();
   // Iterated tour local search: `kicks` random double bridges (segment swaps without reversal),
-  // each followed by TourLocalSearch, kept when the energy falls. Clears the log.
+  // each followed by the local search, kept when the energy falls. Clears the log. Tours of
+  // kLargeTour stops or more take the scalable kicks.
   bool TourKicks(Rng& rng, int kicks);
+  static constexpr size_t kLargeTour = 200;
+  // The classic search: first improvement scanning the tour from the start, the tour rebuilt
+  // after each move, at most 100 moves (O(s) per move, O(s * neighbours^2) per scan).
+  bool TourLocalSearchClassic();
+  // The scalable search (docs/optimize.md "Tours with thousands of stops"): a queue of stops
+  // with don't-look bits (a stop is looked at again only when an edge at it or at a neighbour of
+  // its moves changed); per stop or-opt of segments of 1-3 stops (either orientation, before a
+  // cheap in-neighbour or after a cheap out-neighbour), 2-opt with the reversed segment's cost
+  // from lazily extended prefix sums, and or-3opt segment swaps under the positive-gain rule;
+  // moves are applied in place (rotate / reverse of the affected range). Runs to a local optimum.
+  bool TourLocalSearchScalable();
+  // Iterated scalable search: each kick (`kicks` = kicks tried) is a double bridge of two short
+  // adjacent segments (1-50 stops) at a random place whose new steps are finite, followed by the queue-driven search from the kick's stops only,
+  // undone exactly unless the energy fell. A kick costs about its neighbourhood, not the tour.
+  bool TourKicksScalable(Rng& rng, int kicks);
+  long long tour_moves() const { return ts_.moves; }  // moves applied by the scalable search
+  long long tour_kicks() const { return ts_.kicks; }  // kicks tried by the scalable kicks
   // Photo moves: drop redundant photos and add improving ones until no change.
   bool PhotoLocalSearch();
   // Add-then-drop swaps over the poses at visited viewpoints.
@@ -191,6 +215,38 @@ class Work {
   std::vector<uint32_t> touched_;
   bool fast_swaps_ = true;
   const Deadline* deadline_ = nullptr;
+  // Scratch of the scalable tour search.
+  struct TourScratch {
+    std::vector<uint32_t> queue;
+    size_t head = 0;
+    std::vector<uint8_t> queued;         // n
+    // Prefix sums over positions of the steps forward (0), reversed (1) and of reversed steps
+    // without an edge (2): value(r) = base[c][r] + the Fenwick tree's prefix at r, so that a move
+    // over positions lo..hi costs O((hi - lo) log s) (the steps after hi only shift).
+    std::vector<double> base[3], fen[3], add[3];  // add: the Fenwick trees' point values
+    double pending[3] = {0, 0, 0};       // values at hi + 1 before the move in progress
+    long long refreshes = 0;
+    // Direct-mapped cache of step energies (exact values; the CSR lookup is a binary search).
+    std::vector<std::pair<uint64_t, double>> cache;
+    bool logging = false;                // record ranges for an exact undo (kicks)
+    std::vector<std::pair<size_t, size_t>> undo;  // (first position, offset into undo_values)
+    std::vector<uint32_t> undo_values;
+    std::vector<size_t> undo_len;
+    long long moves = 0;
+    long long kicks = 0;  // kicks tried (their new steps finite)
+  } ts_;
+  void TsBegin();
+  void TsPush(uint32_t k);
+  void TsRebuild();
+  double TsEdge(uint32_t i, uint32_t j);
+  double TsValue(int c, size_t r) const;
+  void TsNext(size_t hi, double out[3]) const;
+  void TsRefresh(size_t lo, size_t hi, const double old_next[3]);
+  void TsSave(size_t lo, size_t hi);
+  void TsPositions(size_t lo, size_t hi);
+  void TsUndo();
+  bool TsImprove(uint32_t a);
+  void TsRun();
   std::vector<uint32_t> pose_stamp_;
   uint32_t stamp_ = 0;  // viewpoints with a nonzero mask (for Load resets)
 };

@@ -1,0 +1,114 @@
+// The physical check behind `unseen-check` (docs/viewpoints-visibility.md, "Is an unseen sample
+// physically hidden?"): independent of the viewpoints stage's repair search, it measures how
+// much of a sample's incidence cone leads to a place where a drone could be. A direction d of
+// the cone (within max_incidence_deg of the normal) is *free* when some point p = o + s·d with
+// s in [near, far] (visibility's distance window) is reached by a ray from the sample that
+// meets no triangle, lies inside the altitude band [ground + min_altitude, ground +
+// max_altitude], is safety_distance clear of the mesh and is not inside a closed part
+// (RayScene::Inside: a cavity of the mesh, e.g. a roofed court, that no drone can enter). o is the sample moved `offset` along
+// its normal. Points are tried along the ray every `step` metres from `near`, up to the first
+// hit (a clear point is at least safety_distance before it). The cone is covered by a
+// Fibonacci spiral, uniform in solid angle, so `share` is the free solid-angle share.
+// Camera frames and the gimbal are not part of the test: it asks "could a drone stand there and
+// see the sample along this line", not "does one of the stage's camera directions frame it".
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+
+#include <Eigen/Geometry>
+
+#include "common/ray_scene.h"
+
+namespace viewtour {
+
+struct FreeConeOptions {
+  double near = 5, far = 72.96;        // visibility's distance window, m
+  double safety = 5;                   // clearance of a drone position, m
+  double min_altitude = 5, max_altitude = 120;  // band above the ground at (x, y), m
+  double max_incidence_deg = 70;       // cone half-angle around the normal
+  int directions = 600;                // spiral directions over the cone
+  double offset = 0.03;                // m along the normal (off the sample's own face)
+  double step = 2.5;                   // m between the points tried along a free ray
+};
+
+struct FreeCone {
+  int directions = 0, free = 0;
+  // Why the other directions are not free: `blocked`: the ray meets the mesh before near +
+  // safety (no point of the window on it can be safety clear: a recess, a gap or yard narrower
+  // than the window, a neighbour in front); `band`: points safety clear exist on the free part
+  // of the ray but none inside the altitude band (below min_altitude: a wall base seen only
+  // from low, or above max_altitude); `unclear`: the rest (the ray passes close by the mesh
+  // everywhere within the window); `enclosed`: a clear point in the band exists but it is
+  // inside a closed part (so is every point of the ray before its first hit).
+  int blocked = 0, band = 0, unclear = 0, enclosed = 0;
+  double share = 0;                      // free / directions
+  Eigen::Vector3d best_dir{0, 0, 0};     // the free direction closest to the normal
+  double best_s = 0;                     // its first clear distance
+};
+
+// True iff some point o + s·d, s in [near, far], is a free drone position (see above);
+// *s_out gets the first such s.
+// *why (optional): 0 free, 1 blocked, 2 band, 3 unclear, 4 enclosed (see FreeCone).
+template <typename GroundT>
+bool FreeAlong(const RayScene& scene, const Eigen::Vector3d& o, const Eigen::Vector3d& d,
+               const GroundT& ground, const FreeConeOptions& opt, double* s_out = nullptr,
+               int* why = nullptr) {
+  RayScene::Hit hit;
+  double limit = opt.far;
+  if (scene.Intersect(o, d, 0, opt.far, &hit)) limit = hit.t - opt.safety;
+  bool clear_out_of_band = false;
+  for (double s = opt.near; s <= limit + 1e-9; s += opt.step) {
+    Eigen::Vector3d p = o + s * d;
+    double g = ground(p.x(), p.y());
+    bool in_band = p.z() >= g + opt.min_altitude && p.z() <= g + opt.max_altitude;
+    if (!in_band && clear_out_of_band) continue;
+    if (scene.Distance(p, opt.safety) < opt.safety) continue;
+    if (!in_band) {
+      clear_out_of_band = true;
+      continue;
+    }
+    // The ray before its first hit stays in one cell of the mesh: one inside test decides.
+    if (scene.Inside(p)) {
+      if (why) *why = 4;
+      return false;
+    }
+    if (s_out) *s_out = s;
+    if (why) *why = 0;
+    return true;
+  }
+  if (why) *why = limit < opt.near ? 1 : clear_out_of_band ? 2 : 3;
+  return false;
+}
+
+template <typename GroundT>
+FreeCone MeasureFreeCone(const RayScene& scene, const Eigen::Vector3d& w, Eigen::Vector3d n,
+                         const GroundT& ground, const FreeConeOptions& opt) {
+  n.normalize();
+  Eigen::Vector3d t1 =
+      n.cross(std::abs(n.x()) > 0.9 ? Eigen::Vector3d::UnitY() : Eigen::Vector3d::UnitX()).normalized();
+  Eigen::Vector3d t2 = n.cross(t1);
+  const double cmin = std::cos(opt.max_incidence_deg * M_PI / 180);
+  const double golden = M_PI * (3 - std::sqrt(5.0));
+  const Eigen::Vector3d o = w + opt.offset * n;
+  FreeCone r;
+  r.directions = opt.directions;
+  for (int i = 0; i < opt.directions; ++i) {
+    // Uniform in solid angle: cos(theta) uniform in [cmin, 1], azimuth by the golden angle.
+    double c = 1 - (1 - cmin) * (i + 0.5) / opt.directions, sn = std::sqrt(std::max(0.0, 1 - c * c));
+    double az = golden * i;
+    Eigen::Vector3d d = c * n + sn * (std::cos(az) * t1 + std::sin(az) * t2);
+    double s = 0;
+    int why = 0;
+    if (FreeAlong(scene, o, d, ground, opt, &s, &why)) {
+      if (r.free == 0) r.best_dir = d, r.best_s = s;  // i ascending: closest to the normal first
+      ++r.free;
+    } else {
+      ++(why == 1 ? r.blocked : why == 2 ? r.band : why == 4 ? r.enclosed : r.unclear);
+    }
+  }
+  r.share = r.directions ? double(r.free) / r.directions : 0;
+  return r;
+}
+
+}  // namespace viewtour

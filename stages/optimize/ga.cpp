@@ -434,8 +434,10 @@ struct Ga {
       w.set_deadline(&until);
       w.Load(best);
       Rng rng = MakeRng(opt.seed, 0x706f6c697368ull, 0);
-      const int kicks = static_cast<int>(std::min<size_t>(
-          kPolishKicksMax, static_cast<size_t>(kPolishKicksPerStop) * best.tour.size()));
+      // Without a limit 20 kicks per stop; under one, kicks until the deadline (at most the cap).
+      const int kicks = opt.time_limit_s > 0 ? kPolishKicksMax
+                                             : static_cast<int>(std::min<size_t>(
+                                                   kPolishKicksMax, static_cast<size_t>(kPolishKicksPerStop) * best.tour.size()));
       w.TourKicks(rng, kicks);
       Individual polished = w.Export();
       w.set_deadline(&deadline);

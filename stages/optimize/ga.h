@@ -62,7 +62,8 @@ SolveResult RunGa(const Instance& instance, const GaOptions& options);
 constexpr double kTimeLimitShare = 0.98;
 // Tours of Work::kLargeTour stops or more (with tour_kicks > 0): the generations end at this
 // share of the limit and the rest goes to the final tour polish of the best individual
-// (kPolishKicksPerStop kicks per stop, at most kPolishKicksMax; all of them without a limit).
+// (without a limit kPolishKicksPerStop kicks per stop, at most kPolishKicksMax; under one
+// kPolishKicksMax kicks or until the deadline).
 constexpr double kPolishShare = 0.85;
 constexpr int kPolishKicksPerStop = 20;
 constexpr int kPolishKicksMax = 100000;

@@ -234,6 +234,20 @@ int RunReopt(const Args& a) {
   w.Load(FromSolution(sol));
   const double hover = in.hover_j_per_photo * static_cast<double>(w.photos());
   const double giant0 = w.energy() + hover;
+  {
+    // One call of each tour search on the plan's tour (timing; the kicks below start from the
+    // scalable search's result anyway).
+    Work c(helpers);
+    c.Load(FromSolution(sol));
+    auto t1 = Clock::now();
+    c.TourLocalSearchClassic();
+    std::printf("classic TourLocalSearch, one call: %.3f s, giant tour %.1f J\n", Since(t1), c.energy() + hover);
+    const long long m1 = w.tour_moves();
+    t1 = Clock::now();
+    w.TourLocalSearchScalable();
+    std::printf("scalable TourLocalSearch, one call (to a local optimum): %.3f s, %lld moves, giant tour %.1f J\n",
+                Since(t1), w.tour_moves() - m1, w.energy() + hover);
+  }
   std::optional<Deadline> deadline;
   if (a.kicks < 0) {
     deadline.emplace(Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(a.seconds)));
@@ -243,13 +257,29 @@ int RunReopt(const Args& a) {
   auto t0 = Clock::now();
   long long kicks = 0;
   const long long m0 = w.tour_moves(), k0 = w.tour_kicks();
-  // In rounds of 10,000 kicks (the deadline is polled inside each).
+  // In rounds of kicks (the deadline is polled inside each). With a limited battery the moves
+  // lower the giant tour's energy but the plan's energy is its optimal split's: each round
+  // starts from the best tour so far and is kept only when its split (at the best of
+  // Work::kRotations openings of the cycle) is cheaper, so the figure is the plan's energy.
   const long long total = a.kicks < 0 ? (1LL << 62) : a.kicks;
+  Individual best;
+  if (in.limited()) {
+    w.Load(FromSolution(sol));
+    best = w.Export();
+  }
+  int rounds = 0, kept = 0;
   while (kicks < total && !w.OutOfTime()) {
-    int round = static_cast<int>(std::min<long long>(10000, total - kicks));
+    int round = static_cast<int>(std::min<long long>(in.limited() ? 1000 : 10000, total - kicks));
+    if (in.limited()) w.Load(best);
     w.TourKicksScalable(rng, round);
     kicks += round;
+    ++rounds;
+    if (in.limited()) {
+      Individual next = w.Export();
+      if (next.fitness < best.fitness - 1e-12) best = std::move(next), ++kept;
+    }
   }
+  if (in.limited()) w.Load(best);
   const double seconds = Since(t0);
   const double giant1 = w.energy() + hover;
   Solution after_sol = w.ToSolution();
@@ -258,13 +288,17 @@ int RunReopt(const Args& a) {
               static_cast<long long>(w.photos()), in.limited() ? "limited" : "unlimited");
   std::printf("method: iterated scalable tour search, %lld kicks in %.1f s (%lld moves), seed %llu\n",
               w.tour_kicks() - k0, seconds, w.tour_moves() - m0, static_cast<unsigned long long>(a.seed));
+  if (in.limited())
+    std::printf("limited battery: %d rounds of 1,000 kicks, %d kept (their optimal split cheaper)\n", rounds, kept);
   std::printf("giant tour energy (closed, hover included): before %.1f J, after %.1f J, improvement %.3f%%\n", giant0,
               giant1, 100 * (giant0 - giant1) / giant0);
   std::printf("evaluated plan (%s): E before %.1f J, after %.1f J (%.3f%%); F before %.9f, after %.9f; feasible %s -> %s\n",
               in.limited() ? "optimal sortie split" : "one tour", before.energy_j, after.energy_j,
               100 * (before.energy_j - after.energy_j) / before.energy_j, before.fitness, after.fitness,
               before.feasible ? "yes" : "no", after.feasible ? "yes" : "no");
-  std::printf("improvement_pct=%.4f\n", 100 * (giant0 - giant1) / giant0);
+  // The figure: the plan's energy (unlimited: the tour; limited: the optimal split).
+  std::printf("improvement_pct=%.4f\n", in.limited() ? 100 * (before.energy_j - after.energy_j) / before.energy_j
+                                                       : 100 * (giant0 - giant1) / giant0);
   return 0;
 }
 

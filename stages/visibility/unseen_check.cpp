@@ -158,6 +158,7 @@ int main(int argc, char** argv) {
     std::vector<FreeCone> cone(left.size());
     std::vector<FreeCone> back(left.size());  // the cone around -n: is the other side open?
     std::vector<int> grid(left.size());
+    std::vector<double> ahead(left.size(), -1);  // first hit along the normal (-1: none in 1 km)
     tbb::parallel_for(tbb::blocked_range<size_t>(0, left.size(), 4), [&](const tbb::blocked_range<size_t>& r) {
       for (size_t k = r.begin(); k != r.end(); ++k) {
         size_t l = left[k];
@@ -166,10 +167,13 @@ int main(int argc, char** argv) {
         cone[k] = MeasureFreeCone(scene, w, n, ground, opt);
         if (cone[k].free == 0) back[k] = MeasureFreeCone(scene, w, -n, ground, opt);
         grid[k] = GridFree(scene, w, n, ground, opt, d_view);
+        RayScene::Hit hit;
+        if (scene.Intersect(w + opt.offset * n.normalized(), n.normalized(), 0, 1000, &hit)) ahead[k] = hit.t;
       }
     });
     size_t zero = 0, lt1 = 0, lt5 = 0, ge5 = 0, ge5_grid0 = 0, any_grid = 0;
     size_t why_blocked = 0, why_band = 0, why_unclear = 0, why_enclosed = 0, walls0 = 0;  // of the free0 samples
+    size_t ahead5 = 0, ahead10 = 0, ahead_far = 0;  // free0: mesh along the normal < safety, < near + safety, beyond
     size_t back_closed = 0;  // free0 samples whose opposite cone is >= 90% blocked too: in a cavity
     size_t back_open = 0;  // free0 samples whose opposite cone (-n) has >= 5% free: flipped face?
     for (size_t k = 0; k < left.size(); ++k) {
@@ -179,6 +183,9 @@ int main(int argc, char** argv) {
         ++zero;
         walls0 += std::abs(s.normals[3 * left[k] + 2]) < 0.5;
         back_open += back[k].share >= 0.05;
+        if (ahead[k] >= 0 && ahead[k] < opt.safety) ++ahead5;
+        else if (ahead[k] >= 0 && ahead[k] < opt.near + opt.safety) ++ahead10;
+        else ++ahead_far;
         back_closed += back[k].blocked >= 0.9 * back[k].directions;
         // The sample's main reason: the most frequent of the three.
         const int most = std::max({c.blocked, c.band, c.unclear, c.enclosed});
@@ -200,8 +207,9 @@ int main(int argc, char** argv) {
     std::printf("free0 samples: %zu walls; main reason blocked (mesh within near + safety) %zu, "
                 "enclosed (clear points only inside a closed part) %zu, "
                 "band (clear points only outside the altitude band) %zu, unclear %zu; opposite cone (-n) >= 5%% free %zu, "
-                ">= 90%% blocked %zu\n",
-                walls0, why_blocked, why_enclosed, why_band, why_unclear, back_open, back_closed);
+                ">= 90%% blocked %zu; mesh along the normal within %.1f m %zu, %.1f-%.1f m %zu, farther or none %zu\n",
+                walls0, why_blocked, why_enclosed, why_band, why_unclear, back_open, back_closed, opt.safety, ahead5, opt.safety,
+                opt.near + opt.safety, ahead10, ahead_far);
     // Examples: the samples with the largest free share (the ones to look at), ties by id.
     std::vector<size_t> order(left.size());
     for (size_t k = 0; k < order.size(); ++k) order[k] = k;

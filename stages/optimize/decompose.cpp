@@ -371,6 +371,11 @@ SolveResult Decomposition::Stitch(std::vector<RegionPlan> plans, const GaOptions
   Helpers helpers(in, options.neighbours);
   helpers.split_in_search = options.split_in_search;
   Work w(helpers);
+  // The operators poll the stitch's deadline (none without a time limit).
+  Deadline deadline = time_limit_s > 0 ? Deadline(t0 + std::chrono::duration_cast<Clock::duration>(
+                                                           std::chrono::duration<double>(time_limit_s)))
+                                       : Deadline();
+  w.set_deadline(&deadline);
   Individual ind;
   std::vector<uint8_t> on(in.num_viewpoints, 0);
   for (uint32_t k : tour) {
@@ -440,6 +445,7 @@ double RegionTimeLimit(double time_limit_s, int regions) {
 std::vector<RegionPlan> SolveRegions(const Decomposition& d, const std::vector<int>& regions,
                                      const GaOptions& options) {
   GaOptions region = options;
+  region.clock_start = {};  // each region's limit runs from its own start
   region.time_limit_s = RegionTimeLimit(options.time_limit_s, static_cast<int>(regions.size()));
   std::vector<RegionPlan> plans(regions.size());
   tbb::parallel_for(0, static_cast<int>(regions.size()), [&](int i) {
@@ -450,7 +456,8 @@ std::vector<RegionPlan> SolveRegions(const Decomposition& d, const std::vector<i
 }
 
 SolveResult RunDecomposed(const Instance& in, const GaOptions& options, int num_regions) {
-  const auto t0 = Clock::now();
+  // The limit's clock: the stage's start when given (loading counts), else now.
+  const auto t0 = options.clock_start == Clock::time_point{} ? Clock::now() : options.clock_start;
   Decomposition d(in, num_regions);
   const int R = d.num_regions();
   const double T = options.time_limit_s;
@@ -458,9 +465,11 @@ SolveResult RunDecomposed(const Instance& in, const GaOptions& options, int num_
                T > 0 ? fmt::format(", {:.1f} s per region", RegionTimeLimit(T, R)) : std::string());
   std::vector<int> all(R);
   std::iota(all.begin(), all.end(), 0);
-  std::vector<RegionPlan> plans = SolveRegions(d, all, options);
+  GaOptions regions = options;
+  if (T > 0) regions.time_limit_s = std::max(0.5, T - Since(t0));  // what loading left
+  std::vector<RegionPlan> plans = SolveRegions(d, all, regions);
   spdlog::info("decomposition: regions solved at {:.2f} s", Since(t0));
-  const double left = T > 0 ? std::max(0.1, T - Since(t0)) : 0;
+  const double left = T > 0 ? std::max(0.1, kTimeLimitShare * T - Since(t0)) : 0;
   return d.Stitch(std::move(plans), options, left);
 }
 

@@ -23,8 +23,12 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
+// The stage's start: the time limit counts from it (loading the instance included).
+Clock::time_point g_stage_start{};
+
 GaOptions GaFromOptions(const Options& o, const std::string& preset) {
   GaOptions ga = GaPreset(preset);
+  ga.clock_start = g_stage_start;
   auto set_int = [&](const char* name, int& field) {
     if (o.IsSet(name)) field = static_cast<int>(o.GetInt(name));
   };
@@ -388,6 +392,7 @@ SortieParams ResolveSorties(const Options& o) {
 }
 
 void RunOptimize(const Options& o) {
+  g_stage_start = Clock::now();
   ObjectiveWeights w{o.GetDouble("w_e"), o.GetDouble("w_c"), o.GetDouble("w_p")};
   const std::string vp = o.GetString("viewpoints"), vis = o.GetString("visibility"),
                     graph = o.GetString("graph");
@@ -442,7 +447,10 @@ void RunOptimize(const Options& o) {
       Decomposition dec(in, regions);
       std::vector<int> mine;
       for (int r = i; r < regions; r += t) mine.push_back(r);
-      plans = SolveRegions(dec, mine, GaFromOptions(o, o.GetString("preset")));
+      GaOptions ga = GaFromOptions(o, o.GetString("preset"));
+      if (ga.time_limit_s > 0)  // the regions share what the loading left of the limit
+        ga.time_limit_s = std::max(0.5, ga.time_limit_s - std::chrono::duration<double>(Clock::now() - g_stage_start).count());
+      plans = SolveRegions(dec, mine, ga);
     }
     WritePart(o.GetString("output"), header, regions, i, t, plans);
     std::printf("%s: region task %d/%d: %zu of %d region(s)\n", o.GetString("output").c_str(), i, t,
@@ -456,7 +464,9 @@ void RunOptimize(const Options& o) {
     Decomposition dec(in, regions);
     std::vector<RegionPlan> plans = ReadParts(parts, header, regions);
     GaOptions ga = GaFromOptions(o, o.GetString("preset"));
-    SolveResult r = dec.Stitch(std::move(plans), ga, ga.time_limit_s > 0 ? (1 - kRegionShare) * ga.time_limit_s : 0);
+    const double used = std::chrono::duration<double>(Clock::now() - g_stage_start).count();
+    SolveResult r = dec.Stitch(std::move(plans), ga,
+                               ga.time_limit_s > 0 ? std::max(0.1, (1 - kRegionShare) * ga.time_limit_s - used) : 0);
     d.solver = "ga";
     d.preset = o.GetString("preset");
     d.seed = o.GetInt("seed");

@@ -53,6 +53,25 @@ void Bisect(const Instance& in, std::vector<uint32_t> ids, int regions, int firs
   Bisect(in, std::move(b), regions - left, first_region + left, region_of);
 }
 
+// The transpose of a CSR (ptr, idx, value) with `cols` columns: for each column the rows holding
+// it, ascending, with their values.
+template <typename V>
+void Transpose(const std::vector<uint64_t>& ptr, const std::vector<uint32_t>& idx, const std::vector<V>& value,
+               uint32_t cols, std::vector<uint64_t>* tptr, std::vector<uint32_t>* tidx, std::vector<V>* tvalue) {
+  tptr->assign(static_cast<size_t>(cols) + 1, 0);
+  for (uint32_t c : idx) ++(*tptr)[c + 1];
+  for (uint32_t c = 0; c < cols; ++c) (*tptr)[c + 1] += (*tptr)[c];
+  tidx->resize(idx.size());
+  tvalue->resize(idx.size());
+  std::vector<uint64_t> fill(tptr->begin(), tptr->end() - 1);
+  for (size_t row = 0; row + 1 < ptr.size(); ++row)
+    for (uint64_t e = ptr[row]; e < ptr[row + 1]; ++e) {
+      const uint64_t slot = fill[idx[e]]++;
+      (*tidx)[slot] = static_cast<uint32_t>(row);
+      (*tvalue)[slot] = value[e];
+    }
+}
+
 // The graph part of a region instance over the local viewpoints `L` (local i = L[i]): kept,
 // mandatory, edges among them (global edge ids kept for /graph/via), incoming CSR, positions,
 // homes and legs. Coverage is left empty.
@@ -94,18 +113,7 @@ Instance RegionGraph(const Instance& in, const std::vector<uint32_t>& L, bool ho
     }
     s.out_ptr[i + 1] = s.out_dst.size();
   }
-  s.in_ptr.assign(nl + 1, 0);
-  for (uint32_t j : s.out_dst) ++s.in_ptr[j + 1];
-  for (uint32_t j = 0; j < nl; ++j) s.in_ptr[j + 1] += s.in_ptr[j];
-  s.in_src.resize(s.out_dst.size());
-  s.in_energy.resize(s.out_dst.size());
-  std::vector<uint64_t> fill(s.in_ptr.begin(), s.in_ptr.end() - 1);
-  for (uint32_t i = 0; i < nl; ++i)
-    for (uint64_t e = s.out_ptr[i]; e < s.out_ptr[i + 1]; ++e) {
-      uint64_t slot = fill[s.out_dst[e]]++;
-      s.in_src[slot] = i;
-      s.in_energy[slot] = s.out_energy[e];
-    }
+  Transpose(s.out_ptr, s.out_dst, s.out_energy, nl, &s.in_ptr, &s.in_src, &s.in_energy);
   s.budget_j = in.budget_j;
   s.hover_j_per_photo = in.hover_j_per_photo;
   s.E_norm = in.E_norm, s.C_max = in.C_max, s.P_norm = in.P_norm;
@@ -256,18 +264,7 @@ Instance Decomposition::RegionInstance(int r, std::vector<uint32_t>* local_to_gl
       ++s.pose_ptr[p + 1];
     }
   }
-  s.sample_ptr.assign(ml + 1, 0);
-  for (uint32_t l : s.pose_sample) ++s.sample_ptr[l + 1];
-  for (uint32_t l = 0; l < ml; ++l) s.sample_ptr[l + 1] += s.sample_ptr[l];
-  s.sample_pose.resize(s.pose_sample.size());
-  s.sample_hemi.resize(s.pose_sample.size());
-  std::vector<uint64_t> fill(s.sample_ptr.begin(), s.sample_ptr.end() - 1);
-  for (uint64_t p = 0; p < poses; ++p)
-    for (uint64_t e = s.pose_ptr[p]; e < s.pose_ptr[p + 1]; ++e) {
-      uint64_t slot = fill[s.pose_sample[e]]++;
-      s.sample_pose[slot] = static_cast<uint32_t>(p);
-      s.sample_hemi[slot] = s.pose_hemi[e];
-    }
+  Transpose(s.pose_ptr, s.pose_sample, s.pose_hemi, ml, &s.sample_ptr, &s.sample_pose, &s.sample_hemi);
   s.constrained.assign(ml, 0);
   for (uint32_t i = 0; i < ml; ++i) s.constrained[i] = sample_constrained_[samples[i]];
   if (local_to_global) *local_to_global = std::move(L);

@@ -34,6 +34,25 @@ void CollectHit(const RTCFilterFunctionNArguments* args) {
   args->valid[0] = 0;
 }
 
+// Every triangle the ray from q along d crosses, as sorted unique (component, triangle) keys
+// (a triangle may be reported more than once: it can sit in several BVH leaves).
+void CrossedTriangles(RTCScene scene, const double q[3], const double d[3], std::vector<uint64_t>* hits) {
+  hits->clear();
+  HitCollector collector;
+  rtcInitIntersectContext(&collector.context);
+  collector.hits = hits;
+  RTCRayHit rh;
+  rh.ray.org_x = float(q[0]), rh.ray.org_y = float(q[1]), rh.ray.org_z = float(q[2]);
+  rh.ray.dir_x = float(d[0]), rh.ray.dir_y = float(d[1]), rh.ray.dir_z = float(d[2]);
+  rh.ray.tnear = 0, rh.ray.tfar = std::numeric_limits<float>::infinity();
+  rh.ray.time = 0, rh.ray.mask = 0xFFFFFFFF, rh.ray.id = 0, rh.ray.flags = 0;
+  rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+  rh.hit.primID = RTC_INVALID_GEOMETRY_ID;
+  rtcIntersect1(scene, &collector.context, &rh);
+  std::sort(hits->begin(), hits->end());
+  hits->erase(std::unique(hits->begin(), hits->end()), hits->end());
+}
+
 struct Box3 {
   double lo[3] = {1e300, 1e300, 1e300}, hi[3] = {-1e300, -1e300, -1e300};
   bool Contains(const double* q) const {
@@ -156,21 +175,7 @@ EnclosedSamplesResult FindEnclosedSamples(const std::vector<double>& vertices,
       ++local_tested;
       odd_votes.assign(candidates.size(), 0);
       for (const auto& d : kDirs) {
-        hits.clear();
-        HitCollector collector;
-        rtcInitIntersectContext(&collector.context);
-        collector.hits = &hits;
-        RTCRayHit rh;
-        rh.ray.org_x = float(q[0]), rh.ray.org_y = float(q[1]), rh.ray.org_z = float(q[2]);
-        rh.ray.dir_x = float(d[0]), rh.ray.dir_y = float(d[1]), rh.ray.dir_z = float(d[2]);
-        rh.ray.tnear = 0, rh.ray.tfar = std::numeric_limits<float>::infinity();
-        rh.ray.time = 0, rh.ray.mask = 0xFFFFFFFF, rh.ray.id = 0, rh.ray.flags = 0;
-        rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-        rh.hit.primID = RTC_INVALID_GEOMETRY_ID;
-        rtcIntersect1(scene, &collector.context, &rh);
-        // A triangle may be reported more than once (it can sit in several BVH leaves).
-        std::sort(hits.begin(), hits.end());
-        hits.erase(std::unique(hits.begin(), hits.end()), hits.end());
+        CrossedTriangles(scene, q, d, &hits);
         size_t h = 0;
         for (size_t i = 0; i < candidates.size(); ++i) {
           uint64_t c = candidates[i];
@@ -238,20 +243,7 @@ std::vector<uint8_t> FindSoupEnclosedSamples(const std::vector<double>& vertices
       for (int k = 0; k < kSoupDirections; ++k) {
         // Early out: the remaining rays cannot make the vote any more.
         if (odd + (kSoupDirections - k) < kSoupVotesNeeded) break;
-        hits.clear();
-        HitCollector collector;
-        rtcInitIntersectContext(&collector.context);
-        collector.hits = &hits;
-        RTCRayHit rh;
-        rh.ray.org_x = float(q[0]), rh.ray.org_y = float(q[1]), rh.ray.org_z = float(q[2]);
-        rh.ray.dir_x = float(kDirs[k][0]), rh.ray.dir_y = float(kDirs[k][1]), rh.ray.dir_z = float(kDirs[k][2]);
-        rh.ray.tnear = 0, rh.ray.tfar = std::numeric_limits<float>::infinity();
-        rh.ray.time = 0, rh.ray.mask = 0xFFFFFFFF, rh.ray.id = 0, rh.ray.flags = 0;
-        rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-        rh.hit.primID = RTC_INVALID_GEOMETRY_ID;
-        rtcIntersect1(scene, &collector.context, &rh);
-        std::sort(hits.begin(), hits.end());  // a triangle may sit in several BVH leaves
-        hits.erase(std::unique(hits.begin(), hits.end()), hits.end());
+        CrossedTriangles(scene, q, kDirs[k], &hits);
         odd += hits.size() % 2;
       }
       marked[s] = odd >= kSoupVotesNeeded;

@@ -311,17 +311,17 @@ SolveResult Decomposition::Stitch(std::vector<RegionPlan> plans, const GaOptions
     // cheapest 2-exchange a -> b' ... b -> a' (b = the predecessor of b' in its region's cycle).
     std::vector<int32_t> region_of_stop(in.num_viewpoints, -1);
     std::vector<uint32_t> pos_in_region(in.num_viewpoints, 0);
-    int first = -1;
     for (const auto& p : plans) {
       if (p.tour.empty()) continue;
-      if (p.tour[0] == 0) {
-        first = p.region;
+      if (p.tour[0] == 0) {  // the start's region: the merged cycle begins as its cycle
         tour = p.tour;
         continue;
       }
-      for (size_t i = 0; i < p.tour.size(); ++i) region_of_stop[p.tour[i]] = p.region, pos_in_region[p.tour[i]] = static_cast<uint32_t>(i);
+      for (size_t i = 0; i < p.tour.size(); ++i) {
+        region_of_stop[p.tour[i]] = p.region;
+        pos_in_region[p.tour[i]] = static_cast<uint32_t>(i);
+      }
     }
-    (void)first;
     std::vector<const RegionPlan*> by_region(num_regions_, nullptr);
     for (const auto& p : plans)
       if (p.region >= 0 && p.region < num_regions_) by_region[p.region] = &p;

@@ -127,8 +127,17 @@ void WriteViewpoints(const std::string& path, ArtifactHeader header, const Viewp
   w.Attr("sensor_width_mm", d.camera.sensor_width_mm);
   w.Attr("sensor_height_mm", d.camera.sensor_height_mm);
   w.Attr("start", 0LL);
+  if (!d.unseen_reason.empty()) w.Write("/samples/unseen_reason", d.unseen_reason);
   WriteStats(w, d.stats);
   w.Commit();
+}
+
+const char* UnseenReasonName(UnseenReason r) {
+  static const char* const kNames[kUnseenReasons] = {
+      "observed", "ground", "hidden_blocked", "hidden_band", "hidden_enclosed", "hidden_unclear",
+      "not_framed", "sliver", "spacing", "cap", "other"};
+  const int i = static_cast<int>(r);
+  return i < kUnseenReasons ? kNames[i] : "unknown";
 }
 
 ViewpointsData ReadViewpoints(const std::string& path, ArtifactHeader* header) {
@@ -159,6 +168,13 @@ ViewpointsData ReadViewpoints(const std::string& path, ArtifactHeader* header) {
   d.camera.focal_mm = r.AttrDouble("focal_mm");
   d.camera.sensor_width_mm = r.AttrDouble("sensor_width_mm");
   d.camera.sensor_height_mm = r.AttrDouble("sensor_height_mm");
+  if (r.HasDataset("/samples/unseen_reason")) {
+    d.unseen_reason = r.Read<uint8_t>("/samples/unseen_reason");
+    for (uint8_t v : d.unseen_reason)
+      if (v >= kUnseenReasons)
+        throw InputError(path + ": /samples/unseen_reason holds " + std::to_string(v) + ", expected 0 to " +
+                         std::to_string(kUnseenReasons - 1));
+  }
   d.stats = ReadStats(r);
   return d;
 }

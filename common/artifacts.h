@@ -42,6 +42,25 @@ struct CameraModel {
   double vfov_deg() const;
 };
 
+// Why a sample has fewer than min_views poses by visibility's default rules, as the viewpoints
+// stage's coverage repair leaves it (/samples/unseen_reason in viewpoints.h5, one per sample of
+// surface.h5; docs/viewpoints-visibility.md "Samples no one sees"). Values are stored: append only.
+enum class UnseenReason : uint8_t {
+  kObserved = 0,        // min_views poses or more
+  kGround = 1,          // a ground sample: not a target of the repair
+  kHiddenBlocked = 2,   // no free direction in the cone: the mesh within near + safety (gap, yard, recess)
+  kHiddenBand = 3,      // clear space only outside the altitude band (a wall base seen only from low)
+  kHiddenEnclosed = 4,  // clear space only inside a closed part of the mesh (a roofed court)
+  kHiddenUnclear = 5,   // every line of sight runs within safety_distance of the mesh in the window
+  kNotFramed = 6,       // free positions exist, but no camera direction (gimbal pitch) frames the sample
+  kSliver = 7,          // seen only through a sliver: every free position found was placed, too few poses
+  kSpacing = 8,         // free positions exist but each lies within 1 m of a viewpoint already placed
+  kCap = 9,             // the max_viewpoints cap stopped the repair
+  kOther = 10,          // anything else (no usable normal, ...)
+};
+constexpr int kUnseenReasons = 11;
+const char* UnseenReasonName(UnseenReason r);  // "observed", "hidden_blocked", ...
+
 struct ViewpointsData {
   std::vector<double> positions;      // n by 3
   std::vector<uint32_t> mandatory;    // t, contains 0 (the start)
@@ -51,6 +70,7 @@ struct ViewpointsData {
   std::vector<float> pitch_deg;       // A
   CameraModel camera;
   std::map<std::string, double> stats;  // d_view, counts, ...
+  std::vector<uint8_t> unseen_reason;   // m (UnseenReason) or empty: not classified (old files)
 
   size_t num_viewpoints() const { return positions.size() / 3; }
   size_t num_directions() const { return yaw_deg.size(); }

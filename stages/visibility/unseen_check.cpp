@@ -1,7 +1,7 @@
 // unseen-check: is each sample left under min_views physically hidden? An independent check of
 // the viewpoints stage's repair classification (docs/viewpoints-visibility.md, item 7): for every
 // non-ground sample of visibility.h5 with view_count < min_views, the free share of its
-// incidence cone (stages/visibility/unseen_check.h: rays from the sample to points inside the
+// incidence cone (common/free_cone.h: rays from the sample to points inside the
 // distance window, the altitude band and the safety clearance). Also, per sample, how many of
 // the repair search's own grid positions (85 directions x up to 7 distances) pass the same test:
 // a sample with a free cone but no free grid position is a resolution miss of the search.
@@ -21,7 +21,7 @@
 #include "common/artifacts.h"
 #include "common/ray_scene.h"
 #include "stages/viewpoints/viewpoints.h"
-#include "stages/visibility/unseen_check.h"
+#include "common/free_cone.h"
 
 using namespace viewtour;
 

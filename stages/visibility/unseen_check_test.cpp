@@ -1,6 +1,6 @@
 // unseen_check.h: a sample at the bottom of a deep narrow slot has (almost) no free cone, a
 // sample on an open wall a large one; the altitude band and the clearance both count.
-#include "stages/visibility/unseen_check.h"
+#include "common/free_cone.h"
 
 #include <cmath>
 #include <vector>

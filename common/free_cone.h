@@ -1,6 +1,8 @@
-// The physical check behind `unseen-check` (docs/viewpoints-visibility.md, "Is an unseen sample
-// physically hidden?"): independent of the viewpoints stage's repair search, it measures how
-// much of a sample's incidence cone leads to a place where a drone could be. A direction d of
+// The free cone of a sample (docs/viewpoints-visibility.md, "Samples no one sees" and "Is every
+// sample left under 3 views physically hidden?"): how much of a sample's incidence cone leads to
+// a place where a drone could be. The viewpoints stage's cone search (the last step of its
+// coverage repair, which also classifies what stays under min_views) and the `unseen-check`
+// tool (which re-checks that classification at a finer resolution) both use it. A direction d of
 // the cone (within max_incidence_deg of the normal) is *free* when some point p = o + s·d with
 // s in [near, far] (visibility's distance window) is reached by a ray from the sample that
 // meets no triangle, lies inside the altitude band [ground + min_altitude, ground +
@@ -81,9 +83,16 @@ bool FreeAlong(const RayScene& scene, const Eigen::Vector3d& o, const Eigen::Vec
   return false;
 }
 
-template <typename GroundT>
+// The free cone over `opt.directions` spiral directions. `on_free(d, p)` (optional) is called for
+// every free direction d, closest to the normal first, with its first free point p; it returns
+// false to stop collecting (the counts still cover every direction).
+struct NoFreeCallback {
+  bool operator()(const Eigen::Vector3d&, const Eigen::Vector3d&) const { return false; }
+};
+
+template <typename GroundT, typename OnFree = NoFreeCallback>
 FreeCone MeasureFreeCone(const RayScene& scene, const Eigen::Vector3d& w, Eigen::Vector3d n,
-                         const GroundT& ground, const FreeConeOptions& opt) {
+                         const GroundT& ground, const FreeConeOptions& opt, OnFree on_free = OnFree()) {
   n.normalize();
   Eigen::Vector3d t1 =
       n.cross(std::abs(n.x()) > 0.9 ? Eigen::Vector3d::UnitY() : Eigen::Vector3d::UnitX()).normalized();
@@ -93,6 +102,7 @@ FreeCone MeasureFreeCone(const RayScene& scene, const Eigen::Vector3d& w, Eigen:
   const Eigen::Vector3d o = w + opt.offset * n;
   FreeCone r;
   r.directions = opt.directions;
+  bool collecting = true;
   for (int i = 0; i < opt.directions; ++i) {
     // Uniform in solid angle: cos(theta) uniform in [cmin, 1], azimuth by the golden angle.
     double c = 1 - (1 - cmin) * (i + 0.5) / opt.directions, sn = std::sqrt(std::max(0.0, 1 - c * c));
@@ -103,6 +113,7 @@ FreeCone MeasureFreeCone(const RayScene& scene, const Eigen::Vector3d& w, Eigen:
     if (FreeAlong(scene, o, d, ground, opt, &s, &why)) {
       if (r.free == 0) r.best_dir = d, r.best_s = s;  // i ascending: closest to the normal first
       ++r.free;
+      if (collecting) collecting = on_free(d, Eigen::Vector3d(o + s * d));
     } else {
       ++(why == 1 ? r.blocked : why == 2 ? r.band : why == 4 ? r.enclosed : r.unclear);
     }

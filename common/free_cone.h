@@ -85,9 +85,10 @@ bool FreeAlong(const RayScene& scene, const Eigen::Vector3d& o, const Eigen::Vec
 
 // The free cone over `opt.directions` spiral directions. `on_free(d, p)` (optional) is called for
 // every free direction d, closest to the normal first, with its first free point p; it returns
-// false to stop collecting (the counts still cover every direction).
+// false to stop the search (the counts then cover the directions searched so far, `directions`
+// among them).
 struct NoFreeCallback {
-  bool operator()(const Eigen::Vector3d&, const Eigen::Vector3d&) const { return false; }
+  bool operator()(const Eigen::Vector3d&, const Eigen::Vector3d&) const { return true; }
 };
 
 template <typename GroundT, typename OnFree = NoFreeCallback>
@@ -102,7 +103,6 @@ FreeCone MeasureFreeCone(const RayScene& scene, const Eigen::Vector3d& w, Eigen:
   const Eigen::Vector3d o = w + opt.offset * n;
   FreeCone r;
   r.directions = opt.directions;
-  bool collecting = true;
   for (int i = 0; i < opt.directions; ++i) {
     // Uniform in solid angle: cos(theta) uniform in [cmin, 1], azimuth by the golden angle.
     double c = 1 - (1 - cmin) * (i + 0.5) / opt.directions, sn = std::sqrt(std::max(0.0, 1 - c * c));
@@ -113,7 +113,10 @@ FreeCone MeasureFreeCone(const RayScene& scene, const Eigen::Vector3d& w, Eigen:
     if (FreeAlong(scene, o, d, ground, opt, &s, &why)) {
       if (r.free == 0) r.best_dir = d, r.best_s = s;  // i ascending: closest to the normal first
       ++r.free;
-      if (collecting) collecting = on_free(d, Eigen::Vector3d(o + s * d));
+      if (!on_free(d, Eigen::Vector3d(o + s * d))) {
+        r.directions = i + 1;
+        break;
+      }
     } else {
       ++(why == 1 ? r.blocked : why == 2 ? r.band : why == 4 ? r.enclosed : r.unclear);
     }

@@ -4,7 +4,7 @@
 #include "stages/viewpoints/viewpoints.h"
 
 int main(int argc, char** argv) {
-  viewtour::StageInfo info{"viewtour-viewpoints", "0.2.1",
+  viewtour::StageInfo info{"viewtour-viewpoints", "0.3.0",
                            "candidate viewpoints, start, mandatory set, homes and camera directions"};
   viewtour::Options options("viewpoints");
   viewtour::DeclareViewpointsOptions(options);

@@ -16,6 +16,7 @@
 #include "common/artifact.h"
 #include "common/drone.h"
 #include "common/error.h"
+#include "common/free_cone.h"
 #include "common/ray_scene.h"
 #include "stages/viewpoints/home_geo.h"
 
@@ -232,10 +233,22 @@ class PoseCounter {
 
 // Up to this many repair positions per sample from the whole-window search.
 constexpr int kWindowSlots = 8;
+// The cone search (the repair's last step): spiral directions over the incidence cone, metres
+// between the points tried along a ray, free points kept per sample, and the least distance of
+// a cone position to a viewpoint already placed (a near-duplicate guard, not a spacing rule).
+constexpr int kConeDirections = 2400;
+constexpr double kConeStepM = 1.0;
+constexpr int kConeSlots = 32;
+constexpr double kConeMinGapM = 1.0;
+
+// What the cone search found for one sample still under min_views.
+struct ConeResult {
+  FreeCone cone;
+  int framed = 0;                          // free directions framed by some camera direction
+  std::vector<Eigen::Vector3d> positions;  // their first free points (<= kConeSlots)
+};
 
 struct WindowSearch {
-  bool safe_any = false;                  // some position in the window is safe
-  bool framed_any = false;                // some safe position has the sample in a camera's frame
   std::vector<Eigen::Vector3d> positions; // safe positions that see the sample (<= kWindowSlots)
 };
 
@@ -264,9 +277,7 @@ WindowSearch SearchWindow(const Eigen::Vector3d& w, const Eigen::Vector3d& n,
         double g = ground.At(c.x(), c.y());
         if (c.z() < g + min_altitude || c.z() > g + max_altitude) continue;
         if (!clearance_ok(c)) continue;
-        res.safe_any = true;
         if (counter.FramePoses(w, n, c) == 0) continue;
-        res.framed_any = true;
         if (!counter.Sees(w, n, c) || scene.Inside(c)) continue;
         res.positions.push_back(c);
         if (int(res.positions.size()) >= kWindowSlots) return res;
@@ -724,8 +735,7 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
   // 4. Coverage repair: count each sample's poses against V with visibility's default rules;
   //    for samples below min_views, add extra candidates around their normal that see them.
   size_t repaired = 0, under_before = 0, under_after = 0;
-  std::vector<int> diag_place_fail, diag_sees_fail, diag_spacing;
-  std::vector<uint8_t> diag_valid, diag_window_safe, diag_window_searched;
+  std::vector<uint8_t> window_tried;  // per target of a round: the whole-window search ran
   size_t window_searched = 0, window_found = 0;
   // The whole distance window of visibility's defaults, [safety, 2 d_view], near the standoff
   // first (docs/viewpoints-visibility.md "Samples no one sees").
@@ -737,8 +747,12 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
     for (double e : window_distances) dup |= std::abs(e - d) < 0.05 * d;
     if (!dup) window_distances.push_back(d);
   }
-  size_t diag_no_slot_place = 0, diag_no_slot_sees = 0, diag_spacing_blocked = 0, diag_other = 0;
-  size_t diag_not_framed = 0;
+  size_t cone_searched = 0, cone_found = 0, cone_added = 0;
+  // Per sample: ground samples are no target; the rest observed unless the repair leaves them.
+  std::vector<uint8_t> unseen(m, uint8_t(UnseenReason::kObserved));
+  if (tagged)
+    for (size_t l = 0; l < m; ++l)
+      if (surface.face_ground[surface.sample_face[l]]) unseen[l] = uint8_t(UnseenReason::kGround);
   if (opt.coverage_repair > 0 && m > 0) {
     PoseCounter counter(out, scene, safety, 2 * d_view, 70.0, 0.05);
     std::vector<uint32_t> targets;
@@ -765,12 +779,7 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
       const int kSlots = 25 + kWindowSlots;
       std::vector<Eigen::Vector3d> rpos(targets.size() * kSlots);
       std::vector<uint8_t> rvalid(targets.size() * kSlots, 0);
-      // Diagnostics per target: slots with no clear position, slots whose position does not see it.
-      diag_place_fail.assign(targets.size(), 0);
-      diag_sees_fail.assign(targets.size(), 0);
-      diag_spacing.assign(targets.size(), 0);
-      diag_window_safe.assign(targets.size(), 0);
-      diag_window_searched.assign(targets.size(), 0);
+      window_tried.assign(targets.size(), 0);
       tbb::parallel_for(tbb::blocked_range<size_t>(0, targets.size(), 16), [&](const tbb::blocked_range<size_t>& r) {
         for (size_t i = r.begin(); i != r.end(); ++i) {
           uint32_t l = targets[i];
@@ -799,18 +808,12 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
               // The standoff, else closer ones (3x, 2x the safety distance) in tight spaces.
               Eigen::Vector3d c;
               bool ok = false;
-              bool placed_any = false;
               for (double standoff : {d_view, 3 * safety, 2 * safety}) {
                 if (standoff > d_view || standoff < safety) continue;
-                bool placed = place(w, n, dir, &c, standoff);
-                placed_any |= placed;
-                ok = placed && counter.Sees(w, n, c);
+                ok = place(w, n, dir, &c, standoff) && counter.Sees(w, n, c);
                 if (ok) break;
               }
-              if (!ok) {
-                ++(placed_any ? diag_sees_fail[i] : diag_place_fail[i]);
-                continue;
-              }
+              if (!ok) continue;
               rpos[i * kSlots + e * 5 + a] = c;
               rvalid[i * kSlots + e * 5 + a] = 1;
             }
@@ -818,19 +821,17 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
           int valid_slots = 0;
           for (int j = 0; j < 25; ++j) valid_slots += rvalid[i * kSlots + j];
           if (valid_slots >= kMinViews - have[i]) continue;
-          diag_window_searched[i] = 1;
+          window_tried[i] = 1;
           WindowSearch found = SearchWindow(w, n, window_distances, ground, opt.min_altitude,
                                             opt.max_altitude, clearance_ok, counter, scene);
-          diag_window_safe[i] = found.safe_any ? (found.framed_any ? 2 : 1) : 0;
           for (size_t j = 0; j < found.positions.size(); ++j) {
             rpos[i * kSlots + 25 + j] = found.positions[j];
             rvalid[i * kSlots + 25 + j] = 1;
           }
         }
       });
-      diag_valid = rvalid;
       for (size_t i = 0; i < targets.size(); ++i) {
-        window_searched += diag_window_searched[i];
+        window_searched += window_tried[i];
         bool any = false;
         for (int j = 25; j < kSlots; ++j) any |= rvalid[i * kSlots + j] != 0;
         window_found += any;
@@ -860,10 +861,7 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
         for (int j = 0; j < kSlots && count < kMinViews; ++j) {
           if (!rvalid[i * kSlots + j]) continue;
           const Eigen::Vector3d& c = rpos[i * kSlots + j];
-          if (all.AnyWithin(c, rspacing)) {
-            ++diag_spacing[i];
-            continue;
-          }
+          if (all.AnyWithin(c, rspacing)) continue;
           if (scene.Inside(c)) continue;
           all.Insert(c);
           added.Insert(c);
@@ -873,31 +871,127 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
         }
       }
     }
-    if (opt.coverage_repair > 0) {
-      counter.Reset(out);
-      std::vector<uint8_t> under(targets.size(), 0);
-      tbb::parallel_for(tbb::blocked_range<size_t>(0, targets.size(), 64), [&](const tbb::blocked_range<size_t>& r) {
-        for (size_t i = r.begin(); i != r.end(); ++i) under[i] = counter.Count(surface, targets[i], kMinViews) < kMinViews;
+    // 4b. Cone search (docs/viewpoints-visibility.md "Samples no one sees"): every sample still
+    //     under min_views after the rounds is searched over kConeDirections directions of its
+    //     incidence cone (common/free_cone.h: a point of the window, in the altitude band,
+    //     safety_distance clear, outside every closed part, with a free line of sight); the
+    //     free points framed by some camera direction become its last repair candidates, added
+    //     with only a near-duplicate guard. What stays under min_views is classified by the
+    //     same search, one reason per sample (UnseenReason).
+    counter.Reset(out);
+    std::vector<int> have_now(targets.size(), 0);
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, targets.size(), 64), [&](const tbb::blocked_range<size_t>& r) {
+      for (size_t i = r.begin(); i != r.end(); ++i) have_now[i] = counter.Count(surface, targets[i], kMinViews);
+    });
+    std::vector<size_t> left;
+    for (size_t i = 0; i < targets.size(); ++i)
+      if (have_now[i] < kMinViews) left.push_back(i);
+    FreeConeOptions copt;
+    copt.near = safety, copt.far = 2 * d_view, copt.safety = safety;
+    copt.min_altitude = opt.min_altitude, copt.max_altitude = opt.max_altitude;
+    copt.max_incidence_deg = 70.0, copt.directions = kConeDirections;
+    copt.offset = kEpsilonM, copt.step = kConeStepM;
+    auto ground_at = [&](double x, double y) { return ground.At(x, y); };
+    std::vector<ConeResult> cone(left.size());
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, left.size(), 4), [&](const tbb::blocked_range<size_t>& r) {
+      for (size_t k = r.begin(); k != r.end(); ++k) {
+        const uint32_t l = targets[left[k]];
+        Eigen::Vector3d w(surface.points[3 * l], surface.points[3 * l + 1], surface.points[3 * l + 2]);
+        Eigen::Vector3d n(surface.normals[3 * l], surface.normals[3 * l + 1], surface.normals[3 * l + 2]);
+        if (n.norm() < 0.5) continue;
+        n.normalize();
+        ConeResult& res = cone[k];
+        res.cone = MeasureFreeCone(scene, w, n, ground_at, copt,
+                                   [&](const Eigen::Vector3d&, const Eigen::Vector3d& p) {
+                                     // One framing test per direction: along a ray the sample
+                                     // is seen from the same side, only the distance changes.
+                                     if (counter.FramePoses(w, n, p) == 0) return true;
+                                     ++res.framed;
+                                     res.positions.push_back(p);
+                                     return int(res.positions.size()) < kConeSlots;
+                                   });
+      }
+    });
+    std::vector<uint8_t> spacing_hit(left.size(), 0), cone_placed(left.size(), 0);
+    {
+      ViewpointsData none = out;
+      none.positions.clear();
+      PoseCounter added(out, scene, safety, 2 * d_view, 70.0, 0.05);
+      added.Reset(none);
+      std::vector<size_t> korder(left.size());
+      std::iota(korder.begin(), korder.end(), 0);
+      std::sort(korder.begin(), korder.end(), [&](size_t a, size_t b) {
+        uint64_t ha = SplitMix64(targets[left[a]] ^ 0xC0DE), hb = SplitMix64(targets[left[b]] ^ 0xC0DE);
+        return ha != hb ? ha < hb : a < b;
       });
-      for (auto u : under) under_after += u;
-      if (diag_place_fail.size() == targets.size()) {
-        for (size_t i = 0; i < targets.size(); ++i) {
-          if (!under[i]) continue;
-          const size_t slots = diag_valid.size() / targets.size();
-          int valid_slots = 0;
-          for (size_t j = 0; j < slots; ++j) valid_slots += diag_valid[i * slots + j];
-          // No safe position: neither the slots nor the whole-window search found one.
-          // Classified by the whole-window search where it ran (the positions themselves, in
-          // the window and cone), else by the 25 placed slots.
-          const bool searched = diag_window_searched[i] != 0;
-          if (valid_slots == 0 && searched && diag_window_safe[i] == 0) ++diag_no_slot_place;
-          else if (valid_slots == 0 && !searched && diag_sees_fail[i] == 0) ++diag_no_slot_place;
-          else if (valid_slots == 0 && searched && diag_window_safe[i] == 1) ++diag_not_framed;
-          else if (valid_slots == 0) ++diag_no_slot_sees;
-          else if (diag_spacing[i] > 0) ++diag_spacing_blocked;
-          else ++diag_other;
+      for (size_t k : korder) {
+        if (out.num_viewpoints() >= cap) break;
+        const uint32_t l = targets[left[k]];
+        int count = have_now[left[k]] + added.Count(surface, l, kMinViews);
+        if (count >= kMinViews || cone[k].positions.empty()) continue;
+        Eigen::Vector3d w(surface.points[3 * l], surface.points[3 * l + 1], surface.points[3 * l + 2]);
+        Eigen::Vector3d n(surface.normals[3 * l], surface.normals[3 * l + 1], surface.normals[3 * l + 2]);
+        n.normalize();
+        for (const Eigen::Vector3d& c : cone[k].positions) {
+          if (count >= kMinViews || out.num_viewpoints() >= cap) break;
+          if (all.AnyWithin(c, kConeMinGapM)) {
+            spacing_hit[k] = 1;
+            continue;
+          }
+          all.Insert(c);
+          added.Insert(c);
+          push(c);
+          ++repaired, ++cone_added;
+          cone_placed[k] = 1;
+          count += counter.FramePoses(w, n, c);
+        }
+        // Seen through a sliver only: more positions along the same free lines of sight, 2 m
+        // apart, out to the end of the window (poses along one line have no baseline to each
+        // other, but each is a pose of SPEC 2.3 that sees the sample).
+        for (const Eigen::Vector3d& p : cone[k].positions) {
+          const Eigen::Vector3d dir = (p - w).normalized();
+          for (double t = 2; count < kMinViews && out.num_viewpoints() < cap; t += 2) {
+            const Eigen::Vector3d c = p + t * dir;
+            if ((c - w).norm() > 2 * d_view) break;
+            const double g = ground.At(c.x(), c.y());
+            if (c.z() < g + opt.min_altitude || c.z() > g + opt.max_altitude) continue;
+            if (!clearance_ok(c) || all.AnyWithin(c, kConeMinGapM) || !counter.Sees(w, n, c) || scene.Inside(c)) continue;
+            all.Insert(c);
+            added.Insert(c);
+            push(c);
+            ++repaired, ++cone_added;
+            cone_placed[k] = 1;
+            count += counter.FramePoses(w, n, c);
+          }
+          if (count >= kMinViews) break;
         }
       }
+    }
+    // Final count and the reason of what stays under min_views.
+    counter.Reset(out);
+    std::vector<uint8_t> under(left.size(), 0);
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, left.size(), 64), [&](const tbb::blocked_range<size_t>& r) {
+      for (size_t k = r.begin(); k != r.end(); ++k) under[k] = counter.Count(surface, targets[left[k]], kMinViews) < kMinViews;
+    });
+    cone_searched = left.size();
+    for (size_t k = 0; k < left.size(); ++k) {
+      cone_found += !cone[k].positions.empty();
+      if (!under[k]) continue;
+      ++under_after;
+      const FreeCone& c = cone[k].cone;
+      UnseenReason why = UnseenReason::kOther;
+      if (c.directions == 0) why = UnseenReason::kOther;  // no usable normal
+      else if (c.free == 0) {
+        // The main reason: the most frequent one (ties: blocked, enclosed, band, unclear).
+        const int most = std::max({c.blocked, c.band, c.unclear, c.enclosed});
+        why = c.blocked == most ? UnseenReason::kHiddenBlocked
+            : c.enclosed == most ? UnseenReason::kHiddenEnclosed
+            : c.band == most ? UnseenReason::kHiddenBand : UnseenReason::kHiddenUnclear;
+      } else if (cone[k].framed == 0) why = UnseenReason::kNotFramed;
+      else if (out.num_viewpoints() >= cap) why = UnseenReason::kCap;
+      else if (spacing_hit[k] && !cone_placed[k]) why = UnseenReason::kSpacing;
+      else why = UnseenReason::kSliver;
+      unseen[targets[left[k]]] = uint8_t(why);
     }
   }
 
@@ -925,18 +1019,21 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
   out.stats["repair_viewpoints"] = double(repaired);
   out.stats["under_observed_before_repair"] = double(under_before);
   out.stats["under_observed_after_repair"] = double(under_after);
-  out.stats["repair_left_no_clear_slot"] = double(diag_no_slot_place);
-  out.stats["repair_left_no_seeing_slot"] = double(diag_no_slot_sees);
-  out.stats["repair_left_not_framed"] = double(diag_not_framed);
-  out.stats["repair_left_spacing_blocked"] = double(diag_spacing_blocked);
-  out.stats["repair_left_other"] = double(diag_other);
+  for (int r = int(UnseenReason::kHiddenBlocked); r < kUnseenReasons; ++r)
+    out.stats[std::string("left_") + UnseenReasonName(UnseenReason(r))] = 0;
+  for (uint8_t r : unseen)
+    if (r >= uint8_t(UnseenReason::kHiddenBlocked)) out.stats[std::string("left_") + UnseenReasonName(UnseenReason(r))] += 1;
   out.stats["repair_window_searched"] = double(window_searched);
   out.stats["repair_window_found"] = double(window_found);
+  out.stats["repair_cone_searched"] = double(cone_searched);
+  out.stats["repair_cone_found"] = double(cone_found);
+  out.stats["repair_cone_viewpoints"] = double(cone_added);
   out.stats["ground_from_faces"] = ground.from_ground_faces() ? 1 : 0;
   out.stats["gimbal_min_deg"] = opt.gimbal_min_deg;
   out.stats["gimbal_max_deg"] = opt.gimbal_max_deg;
   out.stats["pitches_outside_gimbal"] = double(opt.pitch_deg.size() - pitches.size());
   out.stats["start_x"] = start.x(), out.stats["start_y"] = start.y(), out.stats["start_z"] = start.z();
+  if (opt.coverage_repair > 0) out.unseen_reason = std::move(unseen);
   return out;
 }
 
@@ -957,17 +1054,19 @@ void RunViewpointsStage(const Options& options, const std::string& producer) {
   spdlog::info("{} viewpoints ({} clear candidates, spacing {:.2f} m, d_view {:.2f} m), {} directions -> {}",
                data.num_viewpoints(), data.stats["num_candidates_clear"], data.stats["viewpoint_spacing_used"],
                data.stats["d_view_m"], data.num_directions(), output);
+  std::string left;
+  for (int r = int(UnseenReason::kHiddenBlocked); r < kUnseenReasons; ++r) {
+    const std::string key = std::string("left_") + UnseenReasonName(UnseenReason(r));
+    left += std::string(left.empty() ? "" : ", ") + UnseenReasonName(UnseenReason(r)) + " " +
+            std::to_string(std::llround(data.stats[key]));
+  }
   spdlog::info("coverage repair: {} viewpoints added ({} samples searched over the whole window, "
-               "{} found positions there); under-observed samples {} before, {} after "
-               "(left: {} no safe position in the window, {} occluded from every safe position, "
-               "{} framed by no camera direction from any safe position, {} spacing-blocked, "
-               "{} other)",
+               "{} found positions there; {} searched over the cone, {} found positions there, "
+               "{} viewpoints added); under-observed samples {} before, {} after (left: {})",
                data.stats["repair_viewpoints"], data.stats["repair_window_searched"],
-               data.stats["repair_window_found"], data.stats["under_observed_before_repair"],
-               data.stats["under_observed_after_repair"], data.stats["repair_left_no_clear_slot"],
-               data.stats["repair_left_no_seeing_slot"], data.stats["repair_left_not_framed"],
-               data.stats["repair_left_spacing_blocked"],
-               data.stats["repair_left_other"]);
+               data.stats["repair_window_found"], data.stats["repair_cone_searched"],
+               data.stats["repair_cone_found"], data.stats["repair_cone_viewpoints"],
+               data.stats["under_observed_before_repair"], data.stats["under_observed_after_repair"], left);
 }
 
 }  // namespace viewtour

@@ -4,6 +4,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <sstream>
 
 #include <gtest/gtest.h>
@@ -147,9 +148,28 @@ TEST(Viewpoints, CoverageRepairAddsViewpointsForAHiddenCourtyard) {
   EXPECT_TRUE(std::equal(plain.positions.begin(), plain.positions.end(), repaired.positions.begin()));
 }
 
+// The per-sample reasons add up to the stage's count of what stays under min_views, and the
+// stats agree with them.
+void ExpectReasonsAddUp(const SurfaceData& s, const ViewpointsData& v) {
+  ASSERT_EQ(v.unseen_reason.size(), s.num_samples());
+  size_t left = 0;
+  std::map<int, size_t> by;
+  for (size_t l = 0; l < s.num_samples(); ++l) {
+    const int r = v.unseen_reason[l];
+    by[r]++;
+    left += r >= int(UnseenReason::kHiddenBlocked);
+    const bool ground = s.face_ground.size() == s.num_faces() && s.face_ground[s.sample_face[l]];
+    EXPECT_EQ(ground, r == int(UnseenReason::kGround)) << "sample " << l;
+  }
+  EXPECT_EQ(double(left), v.stats.at("under_observed_after_repair"));
+  for (int r = int(UnseenReason::kHiddenBlocked); r < kUnseenReasons; ++r)
+    EXPECT_EQ(v.stats.at(std::string("left_") + UnseenReasonName(UnseenReason(r))), double(by[r])) << r;
+}
+
 TEST(Viewpoints, RepairReportsWhyBuriedSamplesStayUnderObserved) {
   // A ground-tagged terrain sheet at z = 1.5 m over the whole scene buries the lowest wall row
-  // (z = 1 m): no viewpoint above the sheet sees it, and the stats say why for each sample left.
+  // (z = 1 m): no viewpoint above the sheet sees it; each of them is "hidden, blocked" (the
+  // sheet 0.5 m above it closes its whole cone).
   SurfaceData s = BoxScene();
   uint32_t b = uint32_t(s.num_vertices());
   s.vertices.insert(s.vertices.end(), {-100, -100, 1.5, 100, -100, 1.5, 100, 100, 1.5, -100, 100, 1.5});
@@ -161,18 +181,18 @@ TEST(Viewpoints, RepairReportsWhyBuriedSamplesStayUnderObserved) {
   ASSERT_EQ(buried, 74u);  // one row: 4 x 10 samples around the first box, 2 x (7 + 10) around the second
   ViewpointsOptions o;
   ViewpointsData v = RunViewpoints(o, s);
-  double after = v.stats.at("under_observed_after_repair");
-  EXPECT_GE(after, double(buried));
-  double no_slot = v.stats.at("repair_left_no_clear_slot") + v.stats.at("repair_left_no_seeing_slot");
-  EXPECT_GE(no_slot, double(buried));
-  EXPECT_EQ(no_slot + v.stats.at("repair_left_not_framed") + v.stats.at("repair_left_spacing_blocked") +
-                v.stats.at("repair_left_other"),
-            after);
+  ExpectReasonsAddUp(s, v);
+  for (size_t l = 0; l < s.num_samples(); ++l) {
+    if (s.face_ground[s.sample_face[l]] || s.points[3 * l + 2] > 1.5) continue;
+    EXPECT_EQ(v.unseen_reason[l], uint8_t(UnseenReason::kHiddenBlocked)) << "buried sample " << l;
+  }
+  EXPECT_GE(v.stats.at("left_hidden_blocked"), double(buried));
+  EXPECT_GE(v.stats.at("repair_cone_searched"), double(buried));
 }
 
 TEST(Viewpoints, RepairSearchesTheWholeWindowAndClassifiesWhatStaysUnseen) {
-  // Buried samples (under a terrain sheet at 1.5 m) have safe positions above the sheet, all
-  // occluded; the roof of a 150 m tower has no safe position at all (max_altitude 120 m).
+  // Buried samples (under a terrain sheet at 1.5 m) are hidden, blocked; the roof of a 150 m
+  // tower is seen only from above max_altitude (120 m): hidden, outside the altitude band.
   SurfaceData s = BoxScene();
   uint32_t b = uint32_t(s.num_vertices());
   s.vertices.insert(s.vertices.end(), {-100, -100, 1.5, 100, -100, 1.5, 100, 100, 1.5, -100, 100, 1.5});
@@ -189,19 +209,82 @@ TEST(Viewpoints, RepairSearchesTheWholeWindowAndClassifiesWhatStaysUnseen) {
   ASSERT_EQ(tower_roof, 25u);
   ViewpointsOptions o;
   ViewpointsData v = RunViewpoints(o, s);
-  std::printf("left: %g no safe position, %g occluded, %g not framed, %g spacing, %g other; "
-              "searched %g found %g\n",
-              v.stats.at("repair_left_no_clear_slot"), v.stats.at("repair_left_no_seeing_slot"),
-              v.stats.at("repair_left_not_framed"),
-              v.stats.at("repair_left_spacing_blocked"), v.stats.at("repair_left_other"),
-              v.stats.at("repair_window_searched"), v.stats.at("repair_window_found"));
-  EXPECT_GE(v.stats.at("repair_left_no_clear_slot"), double(tower_roof));
-  EXPECT_GE(v.stats.at("repair_left_no_seeing_slot"), double(buried));
+  ExpectReasonsAddUp(s, v);
+  for (size_t l = 0; l < s.num_samples(); ++l) {
+    if (s.face_ground[s.sample_face[l]]) continue;
+    if (s.points[3 * l + 2] < 1.5) EXPECT_EQ(v.unseen_reason[l], uint8_t(UnseenReason::kHiddenBlocked)) << l;
+    if (l >= before_tower && s.points[3 * l + 2] > 149)
+      EXPECT_EQ(v.unseen_reason[l], uint8_t(UnseenReason::kHiddenBand)) << "tower roof sample " << l;
+  }
   EXPECT_GE(v.stats.at("repair_window_searched"), double(tower_roof + buried));
-  EXPECT_EQ(v.stats.at("repair_left_no_clear_slot") + v.stats.at("repair_left_no_seeing_slot") +
-                v.stats.at("repair_left_not_framed") + v.stats.at("repair_left_spacing_blocked") +
-                v.stats.at("repair_left_other"),
-            v.stats.at("under_observed_after_repair"));
+}
+
+TEST(Viewpoints, UndersideSeenOnlyFromBelowIsNotFramed) {
+  // The underside of a 20 x 20 m plate 40 m up: drone positions below it are free (in the band,
+  // clear, with a free line of sight), but every camera direction looks down (pitch <= 0), so
+  // none frames it: "not framed", not "hidden".
+  SurfaceData s;
+  s.vertices = {-10, -10, 40, 10, -10, 40, 10, 10, 40, -10, 10, 40,
+                -100, -100, 0, 100, -100, 0, 100, 100, 0, -100, 100, 0};
+  s.faces = {0, 2, 1, 0, 3, 2, 4, 5, 6, 4, 6, 7};  // the plate facing down; ground-tagged terrain
+  s.face_ground = {0, 0, 1, 1};
+  for (double x = -8; x <= 8; x += 4)
+    for (double y = -8; y <= 8; y += 4) {
+      s.points.insert(s.points.end(), {x, y, 40});
+      s.normals.insert(s.normals.end(), {0.f, 0.f, -1.f});
+      s.sample_face.push_back(uint32_t(x + y > 0));
+    }
+  ViewpointsOptions o;
+  o.start = nlohmann::json::array({-40, -40, 2});
+  ViewpointsData v = RunViewpoints(o, s);
+  ExpectReasonsAddUp(s, v);
+  for (size_t l = 0; l < s.num_samples(); ++l)
+    EXPECT_EQ(int(v.unseen_reason[l]), int(UnseenReason::kNotFramed)) << "underside sample " << l;
+}
+
+TEST(Viewpoints, ConeSearchReachesASampleSeenOnlyThroughAHole) {
+  // A wall sample behind a screen 8 m in front of it with one 1 x 1 m hole, 6 m to the side and
+  // 5 m up (its lines of sight through the hole are ~40 degrees off its normal, a cone of ~4
+  // degrees): the 25 repair slots and the 85 x 7 window grid miss the hole, the cone search
+  // finds it, and the sample ends with min_views poses (if not, it is a sliver, never hidden).
+  SurfaceData s;
+  auto quad = [&](Eigen::Vector3d a, Eigen::Vector3d b, Eigen::Vector3d c, Eigen::Vector3d d) {
+    uint32_t k = uint32_t(s.num_vertices());
+    for (auto* p : {&a, &b, &c, &d}) s.vertices.insert(s.vertices.end(), {p->x(), p->y(), p->z()});
+    s.faces.insert(s.faces.end(), {k, k + 1, k + 2, k, k + 2, k + 3});
+    s.face_ground.insert(s.face_ground.end(), {0, 0});
+  };
+  // The wall at y = 0 facing +y; the screen at y = 8, x in [-40, 40], z in [0, 140], with the
+  // hole x in [-0.5, 0.5], z in [19.5, 20.5].
+  quad({-30, 0, 0}, {30, 0, 0}, {30, 0, 30}, {-30, 0, 30});
+  quad({-40, 8, 0}, {40, 8, 0}, {40, 8, 19.5}, {-40, 8, 19.5});
+  quad({-40, 8, 20.5}, {40, 8, 20.5}, {40, 8, 140}, {-40, 8, 140});
+  quad({-40, 8, 19.5}, {-0.5, 8, 19.5}, {-0.5, 8, 20.5}, {-40, 8, 20.5});
+  quad({0.5, 8, 19.5}, {40, 8, 19.5}, {40, 8, 20.5}, {0.5, 8, 20.5});
+  s.points = {6, 0, 15};
+  s.normals = {0.f, 1.f, 0.f};
+  s.sample_face = {0};
+  ViewpointsOptions o;
+  o.start = nlohmann::json::array({-60, 60, 2});
+  ViewpointsData v = RunViewpoints(o, s);
+  ExpectReasonsAddUp(s, v);
+  const int r = v.unseen_reason[0];
+  std::printf("hole: reason %s, %zu viewpoints, window searched %g found %g, cone searched %g found %g added %g\n",
+              UnseenReasonName(UnseenReason(r)), v.num_viewpoints(), v.stats.at("repair_window_searched"),
+              v.stats.at("repair_window_found"), v.stats.at("repair_cone_searched"), v.stats.at("repair_cone_found"),
+              v.stats.at("repair_cone_viewpoints"));
+  EXPECT_TRUE(r == int(UnseenReason::kObserved) || r == int(UnseenReason::kSliver)) << UnseenReasonName(UnseenReason(r));
+  EXPECT_EQ(v.stats.at("repair_window_found"), 0);
+  EXPECT_GT(v.stats.at("repair_cone_viewpoints"), 0);
+  // Every cone viewpoint is a drone position that sees the sample through the hole.
+  RayScene scene(s.vertices, s.faces);
+  const Eigen::Vector3d w(6, 0.01, 15);
+  for (size_t k = v.num_viewpoints() - size_t(v.stats.at("repair_cone_viewpoints")); k < v.num_viewpoints(); ++k) {
+    const Eigen::Vector3d c(v.positions[3 * k], v.positions[3 * k + 1], v.positions[3 * k + 2]);
+    EXPECT_GT(c.y(), 13) << k;
+    EXPECT_GE(scene.Distance(c, 5), 5 - 1e-9) << k;
+    EXPECT_FALSE(scene.Occluded(w, c - w, 0, 1)) << k;
+  }
 }
 
 TEST(Viewpoints, DeterministicForAnyThreadCount) {

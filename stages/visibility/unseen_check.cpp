@@ -11,6 +11,8 @@
 // Window, incidence and min_views come from visibility.h5; safety and altitude band from
 // viewpoints.h5's stats (the stage's values), unless given. Exit 2 usage, 3 bad input file.
 #include <algorithm>
+#include <array>
+#include <map>
 #include <cmath>
 #include <cstdio>
 #include <string>
@@ -210,6 +212,35 @@ int main(int argc, char** argv) {
                 ">= 90%% blocked %zu; mesh along the normal within %.1f m %zu, %.1f-%.1f m %zu, farther or none %zu\n",
                 walls0, why_blocked, why_enclosed, why_band, why_unclear, back_open, back_closed, opt.safety, ahead5, opt.safety,
                 opt.near + opt.safety, ahead10, ahead_far);
+    // The viewpoints stage's own reason per sample (viewpoints.h5 /samples/unseen_reason, stage
+    // 0.3.0 on) against this check's verdict: a "hidden_*" sample must have no free direction
+    // here, whatever the resolution; one with free directions is a miss of the stage's search.
+    if (vp.unseen_reason.size() == s.num_samples()) {
+      std::map<int, std::array<size_t, 5>> matrix;  // reason -> free0, <1%, 1-5%, >=5%, agreeing main reason
+      size_t hidden = 0, hidden_free = 0;
+      for (size_t k = 0; k < left.size(); ++k) {
+        const int r = vp.unseen_reason[left[k]];
+        const FreeCone& c = cone[k];
+        auto& row = matrix[r];
+        row[c.free == 0 ? 0 : c.share < 0.01 ? 1 : c.share < 0.05 ? 2 : 3]++;
+        const bool is_hidden = r >= int(UnseenReason::kHiddenBlocked) && r <= int(UnseenReason::kHiddenUnclear);
+        if (is_hidden) {
+          ++hidden;
+          hidden_free += c.free > 0;
+          const int most = std::max({c.blocked, c.band, c.unclear, c.enclosed});
+          const int main = c.blocked == most ? 2 : c.enclosed == most ? 4 : c.band == most ? 3 : 5;
+          row[4] += c.free == 0 && main == r;
+        }
+      }
+      std::printf("stage reason vs this check (%d directions, step %.2f m, offset %.3f m): reason: left, free0, "
+                  "free<1%%, free 1-5%%, free>=5%%, same main reason\n", directions, opt.step, opt.offset);
+      for (const auto& [r, row] : matrix)
+        std::printf("  %-16s %6zu %6zu %6zu %6zu %6zu %6zu\n", UnseenReasonName(UnseenReason(r)),
+                    row[0] + row[1] + row[2] + row[3], row[0], row[1], row[2], row[3], row[4]);
+      std::printf("stage says hidden: %zu, of them with a free direction here: %zu\n", hidden, hidden_free);
+    } else {
+      std::printf("stage reason: not in %s (viewpoints stage before 0.3.0)\n", viewpoints_path.c_str());
+    }
     // Examples: the samples with the largest free share (the ones to look at), ties by id.
     std::vector<size_t> order(left.size());
     for (size_t k = 0; k < order.size(); ++k) order[k] = k;

@@ -521,6 +521,16 @@ ExportResult RunExport(const ExportOptions& opt, const ExportInputs& in,
     cov["samples_unseen"] = unseen;
     cov["mean_views_per_sample"] =
         ctx.photo_views.empty() ? 0.0 : Round(sum / ctx.photo_views.size(), 1000);
+    // Why the unconstrained samples stay so, by viewpoints.h5's /samples/unseen_reason (when
+    // classified), zero counts left out. Like every object of summary.json (nlohmann::json) its
+    // keys are written sorted by name, so the file does not depend on the order of insertion.
+    const std::vector<size_t> by_reason = UnobservableByReason(ctx);
+    if (!by_reason.empty()) {
+      json why = json::object();
+      for (int r = 0; r < kUnseenReasons; ++r)
+        if (by_reason[r] > 0) why[UnseenReasonName(static_cast<UnseenReason>(r))] = by_reason[r];
+      cov["unobservable_by_reason"] = why;
+    }
   } else {
     cov["note"] = "no visibility.h5 given: per-sample view counts unavailable";
   }

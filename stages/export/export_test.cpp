@@ -1892,3 +1892,108 @@ TEST(ExportReport, ConvergedHistoryOfUlpWideRangeFinishes) {
   EXPECT_LE(ticks, 12u);
   fs::remove_all(root);
 }
+
+// ---------------------------------------------------------------------------------------------
+// Why samples stay unobservable (viewpoints.h5 /samples/unseen_reason)
+
+namespace {
+
+// Rewrites viewpoints.h5, visibility.h5, graph.h5 and solution.h5 from the scene's data, each
+// recording its inputs' new hashes, after a test changed sc.v or sc.vis.
+void RewriteChain(const Scene& sc) {
+  ArtifactHeader h;
+  h.producer = "export_test";
+  h.inputs = json::array({InputEntry("surface", sc.surface)});
+  WriteViewpoints(sc.viewpoints, h, sc.v);
+  h.inputs = json::array({InputEntry("surface", sc.surface), InputEntry("viewpoints", sc.viewpoints)});
+  WriteVisibility(sc.visibility, h, sc.vis);
+  WriteGraph(sc.graph, h, sc.g);
+  RewriteSolution(sc, sc.sol);
+}
+
+// Leaves samples [first, first + count) unconstrained in visibility.h5 (view counts 0 and 2 in
+// turn, as visibility would for samples under κ = 3 candidate poses).
+void Unconstrain(Scene& sc, size_t first, size_t count) {
+  for (size_t l = first; l < first + count; ++l) {
+    sc.vis.constrained[l] = 0;
+    sc.vis.view_count[l] = (l % 2) ? 2 : 0;
+  }
+}
+
+}  // namespace
+
+TEST(ExportReport, UnobservableSamplesByReason) {
+  fs::path root = fs::temp_directory_path() / ("viewtour_export_why_" + std::to_string(getpid()));
+  fs::remove_all(root);
+  Scene sc = MakeScene(root, "EPSG:7415", kDenHaagOrigin, 12);
+  const size_t m = sc.s.num_samples();
+  ASSERT_EQ(m, 340u);
+  ASSERT_TRUE(std::all_of(sc.vis.constrained.begin(), sc.vis.constrained.end(), [](uint8_t c) { return c; }));
+  // 13 unconstrained samples: 7 hidden_blocked, 3 hidden_band, 2 spacing, 1 observed (the stage
+  // saw it by its default rules; this visibility run did not). A constrained sample marked cap
+  // (the stage's reason, not visibility's) is not counted.
+  Unconstrain(sc, 100, 13);
+  sc.v.unseen_reason.assign(m, static_cast<uint8_t>(UnseenReason::kObserved));
+  for (size_t l = 100; l < 107; ++l) sc.v.unseen_reason[l] = static_cast<uint8_t>(UnseenReason::kHiddenBlocked);
+  for (size_t l = 107; l < 110; ++l) sc.v.unseen_reason[l] = static_cast<uint8_t>(UnseenReason::kHiddenBand);
+  for (size_t l = 110; l < 112; ++l) sc.v.unseen_reason[l] = static_cast<uint8_t>(UnseenReason::kSpacing);
+  sc.v.unseen_reason[5] = static_cast<uint8_t>(UnseenReason::kCap);
+  sc.v.stats["safety_distance"] = 5;
+  sc.v.stats["min_altitude"] = 10;
+  sc.v.stats["max_altitude"] = 120;
+  RewriteChain(sc);
+  ExportOptions opt;
+  opt.formats = ParseFormats("report");
+  RunExport(opt, Inputs(sc, root / "out"));
+
+  json s = json::parse(ReadText(root / "out" / "summary.json"));
+  const json& cov = s["coverage"];
+  ASSERT_TRUE(cov.contains("unobservable_by_reason")) << cov.dump();
+  EXPECT_EQ(cov["unobservable_by_reason"],
+            json({{"hidden_blocked", 7}, {"hidden_band", 3}, {"spacing", 2}, {"observed", 1}}));
+  EXPECT_EQ(cov["constrained_samples"], m - 13);
+
+  std::string html = ReadText(root / "out" / "report.html");
+  const size_t cover = html.find("Not observable: 3.8 % (7 samples no candidate pose sees at all, 6 seen from fewer");
+  ASSERT_NE(cover, std::string::npos);
+  const size_t why = html.find("Why, by the viewpoints stage: 7 (2.1 %) hidden (no drone position", cover);
+  const size_t band = html.find("; 3 (0.9 %) seen only from below the minimum flight altitude (10 m) or above the maximum (120 m)", cover);
+  const size_t spacing = html.find("; 2 (0.6 %) whose free positions each lie within 1 m of a viewpoint", cover);
+  const size_t observed = html.find("; 1 (0.3 %) observable at the viewpoints stage's default rules but not under this "
+                                    "visibility run's options", cover);
+  const std::string words = html.substr(cover, html.find("</", cover) - cover);
+  EXPECT_NE(why, std::string::npos) << words;
+  EXPECT_NE(html.find("keeping the 5 m safety clearance", cover), std::string::npos);
+  EXPECT_NE(band, std::string::npos) << words;
+  EXPECT_NE(spacing, std::string::npos) << words;
+  EXPECT_NE(observed, std::string::npos) << words;
+  // Largest first.
+  EXPECT_LT(why, band);
+  EXPECT_LT(band, spacing);
+  EXPECT_LT(spacing, observed);
+  EXPECT_EQ(html.find("max_viewpoints cap"), std::string::npos);
+  EXPECT_EQ(html.find("narrow gaps between buildings"), std::string::npos);
+  fs::remove_all(root);
+}
+
+// viewpoints.h5 without /samples/unseen_reason (older files): the generic words, no key.
+TEST(ExportReport, UnobservableWithoutReasonsKeepsTheGenericWords) {
+  fs::path root = fs::temp_directory_path() / ("viewtour_export_nowhy_" + std::to_string(getpid()));
+  fs::remove_all(root);
+  Scene sc = MakeScene(root, "EPSG:7415", kDenHaagOrigin, 12);
+  Unconstrain(sc, 100, 13);
+  ASSERT_TRUE(sc.v.unseen_reason.empty());
+  RewriteChain(sc);
+  ExportOptions opt;
+  opt.formats = ParseFormats("report");
+  RunExport(opt, Inputs(sc, root / "out"));
+  json s = json::parse(ReadText(root / "out" / "summary.json"));
+  EXPECT_FALSE(s["coverage"].contains("unobservable_by_reason")) << s["coverage"].dump();
+  EXPECT_EQ(s["coverage"]["constrained_samples"], sc.s.num_samples() - 13);
+  std::string html = ReadText(root / "out" / "report.html");
+  EXPECT_NE(html.find("Not observable: 3.8 % — 7 samples no candidate camera position can see at all "
+                      "(hidden: narrow gaps between buildings"),
+            std::string::npos);
+  EXPECT_EQ(html.find("Why, by the viewpoints stage"), std::string::npos);
+  fs::remove_all(root);
+}

@@ -803,6 +803,62 @@ nlohmann::json SceneData(const ExportContext& ctx, const SortiePlan& plan, const
 
 struct Fact { std::string label, text; };
 
+// The "Not observable" words when viewpoints.h5 classifies every sample (UnseenReason): one
+// phrase per reason, largest count first (ties in enum order), with its count and share of all
+// samples. Figures the viewpoints stage recorded (safety distance, altitude band) are named when
+// its stats hold them.
+std::string UnobservableWhy(const ExportContext& ctx, const std::vector<size_t>& by, size_t m) {
+  const auto& st = ctx.viewpoints->stats;
+  auto stat = [&](const char* key) { return st.count(key) ? st.at(key) : -1.0; };
+  const double safety = stat("safety_distance"), lo = stat("min_altitude"), hi = stat("max_altitude");
+  auto metres = [](double v) { return v == std::round(v) ? Fixed(v, 0) : Num(v); };
+  const std::string clearance = safety > 0 ? "the " + metres(safety) + " m safety clearance" : "the safety clearance";
+  const std::string below = lo > 0 ? "below the minimum flight altitude (" + metres(lo) + " m)" : "below the minimum flight altitude";
+  const std::string above = hi > 0 ? "above the maximum (" + metres(hi) + " m)" : "above the maximum";
+  auto phrase = [&](UnseenReason r) -> std::string {
+    switch (r) {
+      case UnseenReason::kObserved:
+        return "observable at the viewpoints stage's default rules but not under this visibility run's options";
+      case UnseenReason::kGround:
+        return "on the ground (not a target of the viewpoints stage's coverage repair)";
+      case UnseenReason::kHiddenBlocked:
+        return "hidden (no drone position in the camera-distance window and altitude band, keeping " + clearance +
+               ", has a free line of sight: the mesh within about 10 m all round — narrow gaps, yards, "
+               "recesses, walls facing a close neighbour)";
+      case UnseenReason::kHiddenBand:
+        return "seen only from " + below + " or " + above + " (e.g. a wall base in a gap, seen only from low)";
+      case UnseenReason::kHiddenEnclosed:
+        return "with clear space only inside a closed part of the mesh (a roofed court no drone can enter)";
+      case UnseenReason::kHiddenUnclear:
+        return "whose every line of sight passes within the safety distance of the mesh all along the window";
+      case UnseenReason::kNotFramed:
+        return "with free drone positions but no camera direction the gimbal can take that frames them";
+      case UnseenReason::kSliver:
+        return "seen only through a narrow sliver (every free position the search found was added, still "
+               "fewer than κ poses)";
+      case UnseenReason::kSpacing:
+        return "whose free positions each lie within 1 m of a viewpoint already placed";
+      case UnseenReason::kCap:
+        return "left when the max_viewpoints cap stopped the coverage repair";
+      case UnseenReason::kOther:
+        break;
+    }
+    return "for other reasons (e.g. no usable normal)";
+  };
+  std::vector<int> order;
+  for (int r = 0; r < kUnseenReasons && r < static_cast<int>(by.size()); ++r)
+    if (by[r] > 0) order.push_back(r);
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return by[a] > by[b]; });
+  const double md = std::max<size_t>(1, m);
+  std::string text;
+  for (size_t i = 0; i < order.size(); ++i) {
+    const size_t c = by[order[i]];
+    text += (i ? "; " : "") + Thousands(static_cast<long long>(c)) + " (" + Percent(c / md) + ") " +
+            phrase(static_cast<UnseenReason>(order[i]));
+  }
+  return text;
+}
+
 std::string PlainSummary(const ExportContext& ctx, const SortiePlan& plan, const Headers& hdr,
                          double d_view, std::vector<std::string>* warnings) {
   const auto& s = *ctx.surface;
@@ -917,7 +973,13 @@ std::string PlainSummary(const ExportContext& ctx, const SortiePlan& plan, const
     std::string text = "<b>" + Percent(enough / md) + "</b> of the sampled surface (" +
                        Thousands(m) + " samples) is seen by at least κ = " + std::to_string(kappa) +
                        " photos.";
-    if (none + few > 0) {
+    const std::vector<size_t> by_reason = UnobservableByReason(ctx);
+    if (none + few > 0 && !by_reason.empty()) {
+      text += " Not observable: " + Percent((none + few) / md) + " (" + Thousands(none) +
+              " samples no candidate pose sees at all, " + Thousands(few) + " seen from fewer than κ "
+              "candidate poses), left out of the multi-view requirement. Why, by the viewpoints stage: " +
+              UnobservableWhy(ctx, by_reason, m) + ".";
+    } else if (none + few > 0) {
       text += " Not observable: " + Percent((none + few) / md) + " — " + Thousands(none) +
               " samples no candidate camera position can see at all (hidden: narrow gaps between "
               "buildings, under overhangs, surfaces facing down or blocked by other parts of the "
@@ -1065,6 +1127,18 @@ std::string ScriptSafe(const std::string& text) {
 }
 
 }  // namespace
+
+std::vector<size_t> UnobservableByReason(const ExportContext& ctx) {
+  if (!ctx.visibility || !ctx.viewpoints) return {};
+  const auto& vis = *ctx.visibility;
+  const auto& reason = ctx.viewpoints->unseen_reason;
+  const size_t m = vis.constrained.size();
+  if (m == 0 || reason.size() != m) return {};
+  std::vector<size_t> by(kUnseenReasons, 0);
+  for (size_t l = 0; l < m; ++l)
+    if (!vis.constrained[l]) by[std::min<int>(reason[l], static_cast<int>(UnseenReason::kOther))]++;
+  return by;
+}
 
 void WriteReportHtml(const ExportContext& ctx, const std::string& path) {
   std::ofstream out(path, std::ios::binary);

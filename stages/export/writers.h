@@ -77,6 +77,10 @@ void WriteKml(const ExportContext& ctx, const std::string& path);
 void WriteGeoJson(const ExportContext& ctx, const std::string& path);
 void WriteScenePly(const ExportContext& ctx, const std::string& path);
 void WriteReportHtml(const ExportContext& ctx, const std::string& path);
+// The samples visibility.h5 leaves unconstrained (fewer than min_views candidate poses), counted
+// by the viewpoints stage's UnseenReason (/samples/unseen_reason), indexed by the enum; empty when
+// --visibility is not given or viewpoints.h5 holds no reason per sample (docs/export.md).
+std::vector<size_t> UnobservableByReason(const ExportContext& ctx);
 
 // The QGC mission items (also the rows of the WPL file): one entry per item with frame,
 // command and the 7 params (NaN = unset), and lat/lon/alt in p5..p7 where positional.

@@ -1959,8 +1959,7 @@ TEST(ExportReport, UnobservableSamplesByReason) {
   const size_t why = html.find("Why, by the viewpoints stage: 7 (2.1 %) hidden (no drone position", cover);
   const size_t band = html.find("; 3 (0.9 %) seen only from below the minimum flight altitude (10 m) or above the maximum (120 m)", cover);
   const size_t spacing = html.find("; 2 (0.6 %) whose free positions each lie within 1 m of a viewpoint", cover);
-  const size_t observed = html.find("; 1 (0.3 %) observable at the viewpoints stage's default rules but not under this "
-                                    "visibility run's options", cover);
+  const size_t observed = html.find("; 1 (0.3 %) counted observable by the viewpoints stage but under κ poses here", cover);
   const std::string words = html.substr(cover, html.find("</", cover) - cover);
   EXPECT_NE(why, std::string::npos) << words;
   EXPECT_NE(html.find("keeping the 5 m safety clearance", cover), std::string::npos);

@@ -818,7 +818,9 @@ std::string UnobservableWhy(const ExportContext& ctx, const std::vector<size_t>&
   auto phrase = [&](UnseenReason r) -> std::string {
     switch (r) {
       case UnseenReason::kObserved:
-        return "observable at the viewpoints stage's default rules but not under this visibility run's options";
+        return "counted observable by the viewpoints stage but under κ poses here (visibility run with other "
+               "options than the defaults, or a sample within millimetres of another face, where the "
+               "rounding of a ray decides)";
       case UnseenReason::kGround:
         return "on the ground (not a target of the viewpoints stage's coverage repair)";
       case UnseenReason::kHiddenBlocked:

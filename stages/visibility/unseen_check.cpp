@@ -160,13 +160,33 @@ int main(int argc, char** argv) {
     std::vector<FreeCone> cone(left.size());
     std::vector<FreeCone> back(left.size());  // the cone around -n: is the other side open?
     std::vector<int> grid(left.size());
+    std::vector<double> elevation(left.size(), 90);
+    std::vector<double> nearest(left.size(), 1e9);  // nearest hit over 32 directions near the normal, m
     std::vector<double> ahead(left.size(), -1);  // first hit along the normal (-1: none in 1 km)
     tbb::parallel_for(tbb::blocked_range<size_t>(0, left.size(), 4), [&](const tbb::blocked_range<size_t>& r) {
       for (size_t k = r.begin(); k != r.end(); ++k) {
         size_t l = left[k];
         Eigen::Vector3d w(s.points[3 * l], s.points[3 * l + 1], s.points[3 * l + 2]);
         Eigen::Vector3d n(s.normals[3 * l], s.normals[3 * l + 1], s.normals[3 * l + 2]);
-        cone[k] = MeasureFreeCone(scene, w, n, ground, opt);
+        // The lowest the sample appears above the horizon of a free position (degrees): a
+        // camera frames it only if that is within the top edge of some direction's frame.
+        double lowest = 90;
+        cone[k] = MeasureFreeCone(scene, w, n, ground, opt, [&](const Eigen::Vector3d& d, const Eigen::Vector3d&) {
+          lowest = std::min(lowest, std::asin(std::clamp(-d.z(), -1.0, 1.0)) * 180 / M_PI);
+          return true;
+        });
+        elevation[k] = lowest;
+        {
+          Eigen::Vector3d nn = n.normalized();
+          Eigen::Vector3d t1 = nn.cross(std::abs(nn.x()) > 0.9 ? Eigen::Vector3d::UnitY() : Eigen::Vector3d::UnitX()).normalized();
+          Eigen::Vector3d t2 = nn.cross(t1);
+          for (int i = 0; i < 32; ++i) {  // within ~15 degrees of the normal, golden-angle azimuths
+            double c = 1 - (1 - std::cos(15 * M_PI / 180)) * (i + 0.5) / 32, sn = std::sqrt(1 - c * c), az = i * 2.39996;
+            Eigen::Vector3d d = c * nn + sn * (std::cos(az) * t1 + std::sin(az) * t2);
+            RayScene::Hit hit;
+            if (scene.Intersect(w + opt.offset * nn, d, 0, 1, &hit)) nearest[k] = std::min(nearest[k], double(hit.t));
+          }
+        }
         if (cone[k].free == 0) back[k] = MeasureFreeCone(scene, w, -n, ground, opt);
         grid[k] = GridFree(scene, w, n, ground, opt, d_view);
         RayScene::Hit hit;
@@ -238,6 +258,32 @@ int main(int argc, char** argv) {
         std::printf("  %-16s %6zu %6zu %6zu %6zu %6zu %6zu\n", UnseenReasonName(UnseenReason(r)),
                     row[0] + row[1] + row[2] + row[3], row[0], row[1], row[2], row[3], row[4]);
       std::printf("stage says hidden: %zu, of them with a free direction here: %zu\n", hidden, hidden_free);
+      // "not framed": from every free position the sample lies above the top edge of every
+      // camera direction's frame (the highest pitch + the frame's half height, less the margin).
+      double top = -90;
+      for (float p : vp.pitch_deg) top = std::max(top, double(p));
+      top += std::atan((1 - v.frame_margin) * std::tan(vp.camera.vfov_deg() * M_PI / 360)) * 180 / M_PI;
+      size_t nf = 0, nf_above = 0;
+      double nf_min = 90;
+      for (size_t k = 0; k < left.size(); ++k) {
+        if (vp.unseen_reason[left[k]] != uint8_t(UnseenReason::kNotFramed)) continue;
+        ++nf;
+        nf_above += cone[k].free > 0 && elevation[k] > top;
+        nf_min = std::min(nf_min, elevation[k]);
+      }
+      size_t obs = 0, obs_layer = 0;
+      for (size_t k = 0; k < left.size(); ++k) {
+        if (vp.unseen_reason[left[k]] != uint8_t(UnseenReason::kObserved)) continue;
+        ++obs;
+        obs_layer += nearest[k] < 0.005;
+      }
+      if (obs)
+        std::printf("stage says observed but visibility.h5 has it under min_views: %zu, of them with another face "
+                    "within 5 mm in front of the ray origin (rounding of float rays decides): %zu\n", obs, obs_layer);
+      if (nf)
+        std::printf("stage says not framed: %zu, of them seen here from free positions only above the frames' top edge "
+                    "(%.1f deg above the horizon): %zu (lowest elevation of the sample from a free position %.1f deg)\n",
+                    nf, top, nf_above, nf_min);
     } else {
       std::printf("stage reason: not in %s (viewpoints stage before 0.3.0)\n", viewpoints_path.c_str());
     }
@@ -257,6 +303,8 @@ int main(int argc, char** argv) {
                   l, s.points[3 * l], s.points[3 * l + 1], s.points[3 * l + 2], s.points[3 * l + 2] - g, n.x(), n.y(),
                   n.z(), v.view_count[l], 100 * cone[k].share, grid[k], cone[k].blocked,
                   cone[k].enclosed, cone[k].band, cone[k].unclear);
+      if (vp.unseen_reason.size() == s.num_samples())
+        std::printf(" stage: %s", UnseenReasonName(UnseenReason(vp.unseen_reason[l])));
       if (cone[k].free == 0) std::printf(" back (-n) free %.2f%%", 100 * back[k].share);
       if (cone[k].free)
         std::printf(" first free dir %.2f %.2f %.2f (%.0f deg off normal) at %.1f m", d.x(), d.y(), d.z(),

@@ -238,6 +238,8 @@ int main(int argc, char** argv) {
     if (vp.unseen_reason.size() == s.num_samples()) {
       std::map<int, std::array<size_t, 5>> matrix;  // reason -> free0, <1%, 1-5%, >=5%, agreeing main reason
       size_t hidden = 0, hidden_free = 0;
+      double hidden_max_share = 0;
+      int hidden_max_free = 0;
       for (size_t k = 0; k < left.size(); ++k) {
         const int r = vp.unseen_reason[left[k]];
         const FreeCone& c = cone[k];
@@ -247,6 +249,8 @@ int main(int argc, char** argv) {
         if (is_hidden) {
           ++hidden;
           hidden_free += c.free > 0;
+          hidden_max_share = std::max(hidden_max_share, c.share);
+          hidden_max_free = std::max(hidden_max_free, c.free);
           const int most = std::max({c.blocked, c.band, c.unclear, c.enclosed});
           const int main = c.blocked == most ? 2 : c.enclosed == most ? 4 : c.band == most ? 3 : 5;
           row[4] += c.free == 0 && main == r;
@@ -257,7 +261,8 @@ int main(int argc, char** argv) {
       for (const auto& [r, row] : matrix)
         std::printf("  %-16s %6zu %6zu %6zu %6zu %6zu %6zu\n", UnseenReasonName(UnseenReason(r)),
                     row[0] + row[1] + row[2] + row[3], row[0], row[1], row[2], row[3], row[4]);
-      std::printf("stage says hidden: %zu, of them with a free direction here: %zu\n", hidden, hidden_free);
+      std::printf("stage says hidden: %zu, of them with a free direction here: %zu (at most %d of %d directions, "
+                  "%.3f%% of the cone)\n", hidden, hidden_free, hidden_max_free, directions, 100 * hidden_max_share);
       // "not framed": from every free position the sample lies above the top edge of every
       // camera direction's frame (the highest pitch + the frame's half height, less the margin).
       double top = -90;

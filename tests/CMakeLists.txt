@@ -3,8 +3,9 @@
 # check. Unit tests of one stage stay beside its code.
 file(GLOB cross_stage_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
 add_executable(cross_stage_test ${cross_stage_tests})
-# datasets_test.cpp loads the meshes with the surface stage's library; the others run processes.
-target_link_libraries(cross_stage_test PRIVATE viewtour_surface_lib GTest::gtest_main)
+# datasets_test.cpp loads the meshes with the surface stage's library, unseen_reason_test.cpp uses the
+# viewpoints stage's ground model; the others run processes.
+target_link_libraries(cross_stage_test PRIVATE viewtour_surface_lib viewtour_viewpoints_lib GTest::gtest_main)
 target_compile_definitions(cross_stage_test PRIVATE
   VIEWTOUR_DATASETS_DIR="${VIEWTOUR_DATASETS_DIR}"
   VIEWTOUR_SOURCE_DIR="${CMAKE_SOURCE_DIR}"

@@ -254,6 +254,60 @@ std::vector<uint8_t> FindSoupEnclosedSamples(const std::vector<double>& vertices
   return marked;
 }
 
+std::vector<uint8_t> FindCrackSamples(const std::vector<double>& vertices,
+                                      const std::vector<uint32_t>& faces,
+                                      const std::vector<double>& points,
+                                      const std::vector<float>& normals,
+                                      const std::vector<uint8_t>& skip, double gap_m) {
+  const size_t m = points.size() / 3;
+  std::vector<uint8_t> marked(m, 0);
+  if (m == 0 || faces.empty() || !(gap_m > 0)) return marked;
+  const RayScene scene(vertices, faces);
+  const double tilt = kCrackTiltDeg * M_PI / 180, reach_tilted = gap_m / std::cos(tilt);
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, m, 256), [&](const tbb::blocked_range<size_t>& r) {
+    for (size_t s = r.begin(); s != r.end(); ++s) {
+      if (skip[s]) continue;
+      Eigen::Vector3d n(normals[3 * s], normals[3 * s + 1], normals[3 * s + 2]);
+      if (n.norm() < 0.5) continue;
+      n.normalize();
+      const Eigen::Vector3d p(points[3 * s], points[3 * s + 1], points[3 * s + 2]);
+      const Eigen::Vector3d t1 =
+          n.cross(std::abs(n.x()) > 0.9 ? Eigen::Vector3d::UnitY() : Eigen::Vector3d::UnitX()).normalized();
+      const Eigen::Vector3d t2 = n.cross(t1);
+      bool closed = true;
+      for (int k = 0; k < kCrackRays && closed; ++k) {
+        Eigen::Vector3d d = n;
+        double reach = gap_m;
+        if (k > 0) {
+          const double az = (k - 1) * M_PI / 2;
+          d = std::cos(tilt) * n + std::sin(tilt) * (std::cos(az) * t1 + std::sin(az) * t2);
+          reach = reach_tilted;
+        }
+        // The first face along d that faces back at the sample, passing through up to three
+        // faces that face the sample's way (bumps of the jittered surface in front of it).
+        Eigen::Vector3d o = p + 0.01 * n;
+        double travelled = 0;
+        bool found = false;
+        for (int pass = 0; pass < 4 && !found; ++pass) {
+          RayScene::Hit hit;
+          if (!scene.Intersect(o, d, 0, reach - travelled, &hit)) break;
+          const Eigen::Vector3d ng = hit.normal.normalized();
+          if (ng.dot(n) < -0.3) {
+            found = true;
+            break;
+          }
+          const double step = hit.t + 1e-4;
+          o += step * d;
+          travelled += step;
+        }
+        closed = found;
+      }
+      marked[s] = closed;
+    }
+  });
+  return marked;
+}
+
 std::vector<uint8_t> FindCoincidentSamples(const std::vector<double>& vertices,
                                            const std::vector<uint32_t>& faces,
                                            const std::vector<uint32_t>& face_component,

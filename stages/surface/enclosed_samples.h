@@ -47,6 +47,22 @@ std::vector<uint8_t> FindSoupEnclosedSamples(const std::vector<double>& vertices
                                              const std::vector<float>& normals,
                                              const std::vector<uint8_t>& skip, double offset_m);
 
+// Samples in a crack of a reconstructed scene (docs/surface.md, "Cracks"): a sample at p with
+// unit normal n is marked iff each of kCrackRays rays from p + 0.01 m·n (along n, and tilted
+// kCrackTiltDeg off it towards four azimuths) meets a face that faces back at it (its normal
+// n' with n·n' < -0.3) within gap_m / cos(tilt): the sample faces another surface closer than
+// gap_m all round (the two jittered sides of a party wall, a wall facing a neighbour a few
+// centimetres away), so no line of sight within the incidence cone leaves the crack except
+// within a few gap widths of its mouth. Faces facing the same way as the sample in front of
+// it (the jitter's bumps) are passed through. Parallel (TBB), deterministic.
+constexpr int kCrackRays = 5;
+constexpr double kCrackTiltDeg = 45;
+std::vector<uint8_t> FindCrackSamples(const std::vector<double>& vertices,
+                                      const std::vector<uint32_t>& faces,
+                                      const std::vector<double>& points,
+                                      const std::vector<float>& normals,
+                                      const std::vector<uint8_t>& skip, double gap_m);
+
 // Samples on a face coincident with an opposite-facing face of another component (the two
 // sides of a party wall when the touching solids are not closed components, e.g. because they
 // share vertices and the orientation step split them at the non-manifold edges): sample s on

@@ -283,5 +283,29 @@ TEST(SoupEnclosedSamples, PartyWallInsideTheNeighbourThroughAHole) {
   EXPECT_EQ(got, std::vector<uint8_t>(6, 0));
 }
 
+// The crack rule: two boxes 8 cm apart (the jittered sides of a party wall that no longer touch),
+// a third box 3 m away, a drainpipe (a thin box) 15 cm in front of an outer wall. A point on
+// the party wall faces the neighbour within 0.25 m along all five rays: in a crack; a point on
+// the wall facing the box 3 m away, one beside the drainpipe's foot (the tilted rays pass it),
+// a point at the crack's mouth (the tilted rays leave it) and the roof are not.
+TEST(CrackSamples, PartyWallGapIsACrackAnOpenWallAndAPipeAreNot) {
+  std::vector<double> v;
+  std::vector<uint32_t> f;
+  AddBox({0, 0, 0}, {10, 10, 8}, &v, &f);
+  AddBox({10.08, 0, 0}, {20, 10, 8}, &v, &f);
+  AddBox({-13, 0, 0}, {-3, 10, 8}, &v, &f);
+  AddBox({5, -0.25, 0}, {5.1, -0.15, 8}, &v, &f);  // the pipe, 15 cm in front of the y = 0 wall
+  // Party wall (x = 10, +x), its mouth (x = 10, y = 0.05, +x), the wall facing the box 3 m away
+  // (x = 0, -x), the wall behind the pipe (y = 0, -y, at x = 5.05), the roof (z = 8, +z).
+  const std::vector<double> points = {10, 5, 4, 10, 0.05, 4, 0, 5, 4, 5.05, 0, 4, 5, 5, 8};
+  const std::vector<float> normals = {1, 0, 0, 1, 0, 0, -1, 0, 0, 0, -1, 0, 0, 0, 1};
+  const std::vector<uint8_t> skip(5, 0);
+  EXPECT_EQ(FindCrackSamples(v, f, points, normals, skip, 0.25), (std::vector<uint8_t>{1, 0, 0, 0, 0}));
+  // A wider crack is not one at a narrower limit; skipped samples are not tested.
+  EXPECT_EQ(FindCrackSamples(v, f, points, normals, skip, 0.05), std::vector<uint8_t>(5, 0));
+  EXPECT_EQ(FindCrackSamples(v, f, points, normals, std::vector<uint8_t>(5, 1), 0.25), std::vector<uint8_t>(5, 0));
+  EXPECT_DOUBLE_EQ(CrackGapM(1.0), 0.25);
+}
+
 }  // namespace
 }  // namespace viewtour

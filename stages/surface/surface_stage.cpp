@@ -76,9 +76,10 @@ void CheckOutputWritable(const std::string& output) {
 }  // namespace
 
 double EnclosedOffsetM(double sample_spacing_m) { return std::max(0.05, 0.05 * sample_spacing_m); }
+double CrackGapM(double sample_spacing_m) { return 0.25 * sample_spacing_m; }
 
 StageInfo SurfaceStageInfo() {
-  return {"viewtour-surface", "0.6.0",
+  return {"viewtour-surface", "0.7.0",
           "mesh file -> cleaned mesh and Poisson-disk surface samples (surface.h5)"};
 }
 
@@ -286,7 +287,7 @@ SurfaceData RunSurface(const SurfaceOptions& opt, const std::string& mesh_path) 
   };
 
   // Samples on surfaces enclosed by a closed component (docs/surface.md).
-  size_t enclosed = 0, enclosed_tested = 0, coincident_only = 0, soup_enclosed = 0;
+  size_t enclosed = 0, enclosed_tested = 0, coincident_only = 0, soup_enclosed = 0, crack_enclosed = 0;
   double enclosed_s = 0;
   if (opt.drop_enclosed) {
     auto e0 = std::chrono::steady_clock::now();
@@ -317,9 +318,14 @@ SurfaceData RunSurface(const SurfaceOptions& opt, const std::string& mesh_path) 
                                                           EnclosedOffsetM(opt.sample_spacing_m));
       for (size_t s = 0; s < sampled; ++s)
         if (soup[s]) er.enclosed[s] = 1, ++soup_enclosed;
+      std::vector<uint8_t> crack = FindCrackSamples(mesh.vertices, mesh.faces, samples.points, sample_normal,
+                                                    er.enclosed, CrackGapM(opt.sample_spacing_m));
+      for (size_t s = 0; s < sampled; ++s)
+        if (crack[s]) er.enclosed[s] = 1, ++crack_enclosed;
     }
+    out.stats["enclosed_samples_crack"] = static_cast<double>(crack_enclosed);
     out.stats["enclosed_samples_soup"] = static_cast<double>(soup_enclosed);
-    enclosed = er.enclosed_count + coincident_only + soup_enclosed;
+    enclosed = er.enclosed_count + coincident_only + soup_enclosed + crack_enclosed;
     enclosed_tested = er.tested;
     out.stats["coincident_faces"] = static_cast<double>(coincident_faces);
     drop_marked(er.enclosed);
@@ -328,8 +334,9 @@ SurfaceData RunSurface(const SurfaceOptions& opt, const std::string& mesh_path) 
                  "{} more on faces coincident with an opposite face, {} more inside the soup by the "
                  "rising-ray vote{}; offset {} m) in {:.2f} s",
                  enclosed, sampled, er.enclosed_count, enclosed_tested, coincident_only, soup_enclosed,
-                 soup ? fmt::format(", a reconstructed scene: {:.1f}% of the faces in closed parts",
-                                    100 * closed_share)
+                 soup ? fmt::format(", {} more in cracks narrower than {} m; a reconstructed scene: {:.1f}% "
+                                    "of the faces in closed parts",
+                                    crack_enclosed, CrackGapM(opt.sample_spacing_m), 100 * closed_share)
                       : fmt::format(", not run: {}", geometric_terrain ? "most faces in closed parts"
                                                                        : "labelled ground or no terrain"),
                  EnclosedOffsetM(opt.sample_spacing_m), enclosed_s);

@@ -29,6 +29,9 @@ struct SurfaceOptions {
 
 // Offset along the normal of the enclosed-sample test: max(0.05 m, 0.05 × spacing).
 double EnclosedOffsetM(double sample_spacing_m);
+// The widest crack whose samples a reconstructed scene drops (FindCrackSamples): a quarter of
+// the sample spacing (docs/surface.md, "Cracks").
+double CrackGapM(double sample_spacing_m);
 
 StageInfo SurfaceStageInfo();
 // Declares every option of the stage (including --mesh, --output, --threads, --log_level).

@@ -310,6 +310,7 @@ int main(int argc, char** argv) {
                   cone[k].enclosed, cone[k].band, cone[k].unclear);
       if (vp.unseen_reason.size() == s.num_samples())
         std::printf(" stage: %s", UnseenReasonName(UnseenReason(vp.unseen_reason[l])));
+      std::printf(" ahead %.3f", ahead[k]);
       if (cone[k].free == 0) std::printf(" back (-n) free %.2f%%", 100 * back[k].share);
       if (cone[k].free)
         std::printf(" first free dir %.2f %.2f %.2f (%.0f deg off normal) at %.1f m", d.x(), d.y(), d.z(),

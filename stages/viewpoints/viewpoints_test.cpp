@@ -188,6 +188,11 @@ TEST(Viewpoints, RepairReportsWhyBuriedSamplesStayUnderObserved) {
   }
   EXPECT_GE(v.stats.at("left_hidden_blocked"), double(buried));
   EXPECT_GE(v.stats.at("repair_cone_searched"), double(buried));
+  // The cone search over many samples in parallel: the same for any thread count.
+  ViewpointsData one;
+  tbb::task_arena(1).execute([&] { one = RunViewpoints(o, s); });
+  EXPECT_EQ(one.positions, v.positions);
+  EXPECT_EQ(one.unseen_reason, v.unseen_reason);
 }
 
 TEST(Viewpoints, RepairSearchesTheWholeWindowAndClassifiesWhatStaysUnseen) {
@@ -276,6 +281,13 @@ TEST(Viewpoints, ConeSearchReachesASampleSeenOnlyThroughAHole) {
   EXPECT_TRUE(r == int(UnseenReason::kObserved) || r == int(UnseenReason::kSliver)) << UnseenReasonName(UnseenReason(r));
   EXPECT_EQ(v.stats.at("repair_window_found"), 0);
   EXPECT_GT(v.stats.at("repair_cone_viewpoints"), 0);
+  // The cone search is deterministic for any thread count.
+  ViewpointsData one, two;
+  tbb::task_arena(1).execute([&] { one = RunViewpoints(o, s); });
+  tbb::task_arena(2).execute([&] { two = RunViewpoints(o, s); });
+  EXPECT_EQ(one.positions, v.positions);
+  EXPECT_EQ(two.positions, v.positions);
+  EXPECT_EQ(one.unseen_reason, two.unseen_reason);
   // Every cone viewpoint is a drone position that sees the sample through the hole.
   RayScene scene(s.vertices, s.faces);
   const Eigen::Vector3d w(6, 0.01, 15);

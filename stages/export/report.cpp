@@ -834,7 +834,8 @@ std::string UnobservableWhy(const ExportContext& ctx, const std::vector<size_t>&
       case UnseenReason::kHiddenUnclear:
         return "whose every line of sight passes within the safety distance of the mesh all along the window";
       case UnseenReason::kNotFramed:
-        return "with free drone positions but no camera direction the gimbal can take that frames them";
+        return "seen only looking up: free drone positions exist, but none of the planned camera directions "
+               "(pitch_deg) frames them (an upward pitch within the gimbal's range would)";
       case UnseenReason::kSliver:
         return "seen only through a narrow sliver (every free position the search found was added, still "
                "fewer than κ poses)";

@@ -932,18 +932,21 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
         Eigen::Vector3d w(surface.points[3 * l], surface.points[3 * l + 1], surface.points[3 * l + 2]);
         Eigen::Vector3d n(surface.normals[3 * l], surface.normals[3 * l + 1], surface.normals[3 * l + 2]);
         n.normalize();
-        for (const Eigen::Vector3d& c : cone[k].positions) {
-          if (count >= kMinViews || out.num_viewpoints() >= cap) break;
-          if (all.AnyWithin(c, kConeMinGapM)) {
-            spacing_hit[k] = 1;
-            continue;
-          }
+        auto add = [&](const Eigen::Vector3d& c) {
           all.Insert(c);
           added.Insert(c);
           push(c);
           ++repaired, ++cone_added;
           cone_placed[k] = 1;
           count += counter.FramePoses(w, n, c);
+        };
+        for (const Eigen::Vector3d& c : cone[k].positions) {
+          if (count >= kMinViews || out.num_viewpoints() >= cap) break;
+          if (all.AnyWithin(c, kConeMinGapM)) {
+            spacing_hit[k] = 1;
+            continue;
+          }
+          add(c);
         }
         // Seen through a sliver only: more positions along the same free lines of sight, 2 m
         // apart, out to the end of the window (poses along one line have no baseline to each
@@ -956,12 +959,7 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
             const double g = ground.At(c.x(), c.y());
             if (c.z() < g + opt.min_altitude || c.z() > g + opt.max_altitude) continue;
             if (!clearance_ok(c) || all.AnyWithin(c, kConeMinGapM) || !counter.Sees(w, n, c) || scene.Inside(c)) continue;
-            all.Insert(c);
-            added.Insert(c);
-            push(c);
-            ++repaired, ++cone_added;
-            cone_placed[k] = 1;
-            count += counter.FramePoses(w, n, c);
+            add(c);
           }
           if (count >= kMinViews) break;
         }

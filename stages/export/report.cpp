@@ -16,6 +16,7 @@
 #include <numeric>
 #include <sstream>
 #include <unordered_map>
+#include <unordered_set>
 
 #include "common/artifact.h"
 #include "common/error.h"
@@ -584,11 +585,24 @@ DisplayMesh BuildDisplayMesh(const ExportContext& ctx) {
   std::vector<uint32_t> cluster(nv);
   std::iota(cluster.begin(), cluster.end(), 0);
   std::vector<std::array<uint32_t, 3>> out_faces;
-  std::vector<std::vector<uint32_t>> members;  // original faces of each output face
+  // Per output face, the sums over the original faces it stands for (in face order).
+  std::vector<double> out_sum;
+  std::vector<uint32_t> out_count;
+  struct TripleHash {
+    size_t operator()(const std::array<uint32_t, 3>& k) const {
+      uint64_t h = (uint64_t{k[0]} << 32 | k[1]) * 0x9E3779B97F4A7C15ull ^ (uint64_t{k[2]} + 0x632BE59BD9B4E019ull);
+      h ^= h >> 29;
+      return static_cast<size_t>(h * 0xBF58476D1CE4E5B9ull);
+    }
+  };
+  // Output faces in order of their first original face (a hash map: only the order of first
+  // insertion matters, which is the faces' order).
   auto collect = [&](size_t clusters) {
     out_faces.clear();
-    members.clear();
-    std::map<std::array<uint32_t, 3>, uint32_t> seen;
+    out_sum.clear();
+    out_count.clear();
+    std::unordered_map<std::array<uint32_t, 3>, uint32_t, TripleHash> seen;
+    seen.reserve(std::min<size_t>(nf, 4 * kMaxDisplayFaces + clusters / 2));
     for (size_t f = 0; f < nf; ++f) {
       std::array<uint32_t, 3> c = {cluster[s.faces[3 * f]], cluster[s.faces[3 * f + 1]],
                                    cluster[s.faces[3 * f + 2]]};
@@ -597,8 +611,9 @@ DisplayMesh BuildDisplayMesh(const ExportContext& ctx) {
       std::array<uint32_t, 3> key = c;
       std::sort(key.begin(), key.end());
       auto [it, fresh] = seen.emplace(key, static_cast<uint32_t>(out_faces.size()));
-      if (fresh) { out_faces.push_back(c); members.emplace_back(); }
-      members[it->second].push_back(static_cast<uint32_t>(f));
+      if (fresh) { out_faces.push_back(c); out_sum.push_back(0); out_count.push_back(0); }
+      out_sum[it->second] += face_sum[f];
+      out_count[it->second] += face_count[f];
     }
   };
   size_t clusters = nv;
@@ -624,6 +639,20 @@ DisplayMesh BuildDisplayMesh(const ExportContext& ctx) {
       const bool ground = f < s.face_ground.size() && s.face_ground[f];
       any_ground = any_ground || ground;
       if (!ground) for (int k = 0; k < 3; ++k) keep[s.faces[3 * f + k]] = 1;
+    }
+    // Clustering the ground alone cannot go below the distinct non-ground triangles (their
+    // vertices stay): when those are too many already, go straight to clustering everything
+    // (the result is the same; a dense soup spent 40 passes over all its faces there).
+    if (any_ground) {
+      std::unordered_set<std::array<uint32_t, 3>, TripleHash> solid;
+      for (size_t f = 0; f < nf && solid.size() <= kMaxDisplayFaces; ++f) {
+        if (f < s.face_ground.size() && s.face_ground[f]) continue;
+        std::array<uint32_t, 3> key = {s.faces[3 * f], s.faces[3 * f + 1], s.faces[3 * f + 2]};
+        if (key[0] == key[1] || key[1] == key[2] || key[0] == key[2]) continue;
+        std::sort(key.begin(), key.end());
+        solid.insert(key);
+      }
+      if (solid.size() > kMaxDisplayFaces) any_ground = false;
     }
     for (int phase = any_ground ? 0 : 1; phase < 2 && out_faces.size() > kMaxDisplayFaces; ++phase) {
       double cell = std::max(0.05, 0.5 * std::sqrt(area / kMaxDisplayFaces));
@@ -664,9 +693,8 @@ DisplayMesh BuildDisplayMesh(const ExportContext& ctx) {
       }
       d.faces.push_back(renum[c]);
     }
-    double fs = 0;
-    uint32_t fc = 0;
-    for (uint32_t o : members[f]) { fs += face_sum[o]; fc += face_count[o]; }
+    const double fs = out_sum[f];
+    const uint32_t fc = out_count[f];
     d.views.push_back(fc == 0 || !ctx.visibility
                           ? 255
                           : static_cast<uint8_t>(std::min(254.0, std::round(fs / fc))));

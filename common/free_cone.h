@@ -17,12 +17,40 @@
 
 #include <algorithm>
 #include <cmath>
+#include <vector>
 
 #include <Eigen/Geometry>
 
+#include "common/artifacts.h"
 #include "common/ray_scene.h"
 
 namespace viewtour {
+
+// Two unit tangents of a unit normal n (n, t1, t2 right-handed), and directions of a cone
+// around n spread uniformly in solid angle (a Fibonacci spiral: cos(theta) uniform in
+// [cos_min, 1], azimuth by the golden angle; i = 0 is the closest to n).
+struct TangentFrame {
+  Eigen::Vector3d n, t1, t2;
+  explicit TangentFrame(const Eigen::Vector3d& unit_normal)
+      : n(unit_normal),
+        t1(n.cross(std::abs(n.x()) > 0.9 ? Eigen::Vector3d::UnitY() : Eigen::Vector3d::UnitX()).normalized()),
+        t2(n.cross(t1)) {}
+  Eigen::Vector3d Spiral(int i, int count, double cos_min) const {
+    const double golden = M_PI * (3 - std::sqrt(5.0));
+    const double c = 1 - (1 - cos_min) * (i + 0.5) / count, sn = std::sqrt(std::max(0.0, 1 - c * c));
+    const double az = golden * i;
+    return c * n + sn * (std::cos(az) * t1 + std::sin(az) * t2);
+  }
+};
+
+// The elevation above the horizon of the top edge of the highest camera direction's frame,
+// degrees: the highest pitch plus the frame's half height less the margin. A sample that appears
+// higher than this from a position is framed by no direction there.
+inline double FrameTopElevationDeg(const std::vector<float>& pitch_deg, double vfov_deg, double frame_margin) {
+  double top = -90;
+  for (float p : pitch_deg) top = std::max(top, double(p));
+  return top + std::atan((1 - frame_margin) * std::tan(vfov_deg * M_PI / 360)) * 180 / M_PI;
+}
 
 struct FreeConeOptions {
   double near = 5, far = 72.96;        // visibility's distance window, m
@@ -95,19 +123,13 @@ template <typename GroundT, typename OnFree = NoFreeCallback>
 FreeCone MeasureFreeCone(const RayScene& scene, const Eigen::Vector3d& w, Eigen::Vector3d n,
                          const GroundT& ground, const FreeConeOptions& opt, OnFree on_free = OnFree()) {
   n.normalize();
-  Eigen::Vector3d t1 =
-      n.cross(std::abs(n.x()) > 0.9 ? Eigen::Vector3d::UnitY() : Eigen::Vector3d::UnitX()).normalized();
-  Eigen::Vector3d t2 = n.cross(t1);
+  const TangentFrame frame(n);
   const double cmin = std::cos(opt.max_incidence_deg * M_PI / 180);
-  const double golden = M_PI * (3 - std::sqrt(5.0));
   const Eigen::Vector3d o = w + opt.offset * n;
   FreeCone r;
   r.directions = opt.directions;
   for (int i = 0; i < opt.directions; ++i) {
-    // Uniform in solid angle: cos(theta) uniform in [cmin, 1], azimuth by the golden angle.
-    double c = 1 - (1 - cmin) * (i + 0.5) / opt.directions, sn = std::sqrt(std::max(0.0, 1 - c * c));
-    double az = golden * i;
-    Eigen::Vector3d d = c * n + sn * (std::cos(az) * t1 + std::sin(az) * t2);
+    const Eigen::Vector3d d = frame.Spiral(i, opt.directions, cmin);
     double s = 0;
     int why = 0;
     if (FreeAlong(scene, o, d, ground, opt, &s, &why)) {
@@ -123,6 +145,16 @@ FreeCone MeasureFreeCone(const RayScene& scene, const Eigen::Vector3d& w, Eigen:
   }
   r.share = r.directions ? double(r.free) / r.directions : 0;
   return r;
+}
+
+// The main reason of a sample with no free direction: the most frequent reason over the cone's
+// directions (ties in the order blocked, enclosed, band, unclear).
+inline UnseenReason HiddenReason(const FreeCone& c) {
+  const int most = std::max({c.blocked, c.band, c.unclear, c.enclosed});
+  return c.blocked == most    ? UnseenReason::kHiddenBlocked
+         : c.enclosed == most ? UnseenReason::kHiddenEnclosed
+         : c.band == most     ? UnseenReason::kHiddenBand
+                              : UnseenReason::kHiddenUnclear;
 }
 
 }  // namespace viewtour

@@ -53,9 +53,7 @@ TEST(UnseenReasons, AgreeWithVisibilityAndAFreeConeCheckOnRealBuildings) {
     opt.safety = v.stats.at("safety_distance");
     opt.min_altitude = v.stats.at("min_altitude"), opt.max_altitude = v.stats.at("max_altitude");
     opt.directions = 600, opt.step = 2.5, opt.offset = 0.02;
-    double top = -90;
-    for (float p : v.pitch_deg) top = std::max(top, double(p));
-    top += std::atan((1 - c.frame_margin) * std::tan(v.camera.vfov_deg() * M_PI / 360)) * 180 / M_PI;
+    const double top = FrameTopElevationDeg(v.pitch_deg, v.camera.vfov_deg(), c.frame_margin);
 
     size_t left = 0, hidden = 0, hidden_free = 0, not_framed = 0, not_framed_low = 0, mismatch = 0;
     for (size_t l = 0; l < s.num_samples(); ++l) {

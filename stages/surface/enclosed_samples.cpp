@@ -13,6 +13,7 @@
 #include <Eigen/Geometry>
 
 #include "common/error.h"
+#include "common/free_cone.h"
 #include "common/ray_scene.h"
 
 namespace viewtour {
@@ -271,16 +272,14 @@ std::vector<uint8_t> FindCrackSamples(const std::vector<double>& vertices,
       if (n.norm() < 0.5) continue;
       n.normalize();
       const Eigen::Vector3d p(points[3 * s], points[3 * s + 1], points[3 * s + 2]);
-      const Eigen::Vector3d t1 =
-          n.cross(std::abs(n.x()) > 0.9 ? Eigen::Vector3d::UnitY() : Eigen::Vector3d::UnitX()).normalized();
-      const Eigen::Vector3d t2 = n.cross(t1);
+      const TangentFrame frame(n);
       bool closed = true;
       for (int k = 0; k < kCrackRays && closed; ++k) {
         Eigen::Vector3d d = n;
         double reach = gap_m;
         if (k > 0) {
           const double az = (k - 1) * M_PI / 2;
-          d = std::cos(tilt) * n + std::sin(tilt) * (std::cos(az) * t1 + std::sin(az) * t2);
+          d = std::cos(tilt) * n + std::sin(tilt) * (std::cos(az) * frame.t1 + std::sin(az) * frame.t2);
           reach = reach_tilted;
         }
         // The first face along d that faces back at the sample, passing through up to three

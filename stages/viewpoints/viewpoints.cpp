@@ -244,7 +244,6 @@ constexpr double kConeMinGapM = 1.0;
 // What the cone search found for one sample still under min_views.
 struct ConeResult {
   FreeCone cone;
-  int framed = 0;                          // free directions framed by some camera direction
   std::vector<Eigen::Vector3d> positions;  // their first free points (<= kConeSlots)
 };
 
@@ -263,9 +262,8 @@ WindowSearch SearchWindow(const Eigen::Vector3d& w, const Eigen::Vector3d& n,
                           double min_altitude, double max_altitude, const ClearanceT& clearance_ok,
                           const CounterT& counter, const RayScene& scene) {
   WindowSearch res;
-  Eigen::Vector3d side =
-      n.cross(std::abs(n.x()) > 0.9 ? Eigen::Vector3d::UnitY() : Eigen::Vector3d::UnitX()).normalized();
-  Eigen::Vector3d side2 = n.cross(side);
+  const TangentFrame frame(n);
+  const Eigen::Vector3d &side = frame.t1, &side2 = frame.t2;
   const double tilts[8] = {0, 10, 20, 30, 40, 50, 60, 69};
   for (double s : distances)
     for (double tilt : tilts)
@@ -790,6 +788,7 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
           Eigen::Vector3d nh(n.x(), n.y(), 0);
           if (nh.norm() < 1e-6) nh = Eigen::Vector3d::UnitX();
           nh.normalize();
+          const TangentFrame frame(n);
           const double elev[5] = {0, 20, 40, 55, 68}, az[5] = {0, -30, 30, -60, 60};
           for (int e = 0; e < 5; ++e)
             for (int a = 0; a < 5; ++a) {
@@ -800,9 +799,7 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
                 dir = std::cos(elev[e] * kDeg) * h + std::sin(elev[e] * kDeg) * Eigen::Vector3d::UnitZ();
               } else {  // roof: tilt the normal by 0..58 deg towards five azimuths
                 double tilt = elev[e] * 0.85 * kDeg, ang = (a * 72 + e * 30) * kDeg;
-                Eigen::Vector3d side = n.cross(std::abs(n.x()) > 0.9 ? Eigen::Vector3d::UnitY() : Eigen::Vector3d::UnitX()).normalized();
-                Eigen::Vector3d side2 = n.cross(side);
-                dir = std::cos(tilt) * n + std::sin(tilt) * (std::cos(ang) * side + std::sin(ang) * side2);
+                dir = std::cos(tilt) * n + std::sin(tilt) * (std::cos(ang) * frame.t1 + std::sin(ang) * frame.t2);
               }
               if (n.dot(dir) < std::cos(68 * kDeg)) continue;
               // The standoff, else closer ones (3x, 2x the safety distance) in tight spaces.
@@ -906,7 +903,6 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
                                      // One framing test per direction: along a ray the sample
                                      // is seen from the same side, only the distance changes.
                                      if (counter.FramePoses(w, n, p) == 0) return true;
-                                     ++res.framed;
                                      res.positions.push_back(p);
                                      return int(res.positions.size()) < kConeSlots;
                                    });
@@ -979,13 +975,8 @@ ViewpointsData RunViewpoints(const ViewpointsOptions& opt, const SurfaceData& su
       const FreeCone& c = cone[k].cone;
       UnseenReason why = UnseenReason::kOther;
       if (c.directions == 0) why = UnseenReason::kOther;  // no usable normal
-      else if (c.free == 0) {
-        // The main reason: the most frequent one (ties: blocked, enclosed, band, unclear).
-        const int most = std::max({c.blocked, c.band, c.unclear, c.enclosed});
-        why = c.blocked == most ? UnseenReason::kHiddenBlocked
-            : c.enclosed == most ? UnseenReason::kHiddenEnclosed
-            : c.band == most ? UnseenReason::kHiddenBand : UnseenReason::kHiddenUnclear;
-      } else if (cone[k].framed == 0) why = UnseenReason::kNotFramed;
+      else if (c.free == 0) why = HiddenReason(c);
+      else if (cone[k].positions.empty()) why = UnseenReason::kNotFramed;  // none framed
       else if (out.num_viewpoints() >= cap) why = UnseenReason::kCap;
       else if (spacing_hit[k] && !cone_placed[k]) why = UnseenReason::kSpacing;
       else why = UnseenReason::kSliver;

@@ -36,9 +36,8 @@ template <typename GroundT>
 int GridFree(const RayScene& scene, const Eigen::Vector3d& w, Eigen::Vector3d n, const GroundT& ground,
              const FreeConeOptions& opt, double d_view) {
   n.normalize();
-  Eigen::Vector3d side =
-      n.cross(std::abs(n.x()) > 0.9 ? Eigen::Vector3d::UnitY() : Eigen::Vector3d::UnitX()).normalized();
-  Eigen::Vector3d side2 = n.cross(side);
+  const TangentFrame frame(n);
+  const Eigen::Vector3d &side = frame.t1, &side2 = frame.t2;
   std::vector<double> dist;
   for (double s : {d_view, 0.5 * d_view, 1.5 * d_view, 1.98 * d_view, 3 * opt.safety, 2 * opt.safety,
                    1.25 * opt.safety})
@@ -176,16 +175,11 @@ int main(int argc, char** argv) {
           return true;
         });
         elevation[k] = lowest;
-        {
-          Eigen::Vector3d nn = n.normalized();
-          Eigen::Vector3d t1 = nn.cross(std::abs(nn.x()) > 0.9 ? Eigen::Vector3d::UnitY() : Eigen::Vector3d::UnitX()).normalized();
-          Eigen::Vector3d t2 = nn.cross(t1);
-          for (int i = 0; i < 32; ++i) {  // within ~15 degrees of the normal, golden-angle azimuths
-            double c = 1 - (1 - std::cos(15 * M_PI / 180)) * (i + 0.5) / 32, sn = std::sqrt(1 - c * c), az = i * 2.39996;
-            Eigen::Vector3d d = c * nn + sn * (std::cos(az) * t1 + std::sin(az) * t2);
-            RayScene::Hit hit;
-            if (scene.Intersect(w + opt.offset * nn, d, 0, 1, &hit)) nearest[k] = std::min(nearest[k], double(hit.t));
-          }
+        const TangentFrame frame(n.normalized());
+        for (int i = 0; i < 32; ++i) {  // within 15 degrees of the normal
+          RayScene::Hit hit;
+          if (scene.Intersect(w + opt.offset * frame.n, frame.Spiral(i, 32, std::cos(15 * M_PI / 180)), 0, 1, &hit))
+            nearest[k] = std::min(nearest[k], double(hit.t));
         }
         if (cone[k].free == 0) back[k] = MeasureFreeCone(scene, w, -n, ground, opt);
         grid[k] = GridFree(scene, w, n, ground, opt, d_view);
@@ -209,12 +203,12 @@ int main(int argc, char** argv) {
         else if (ahead[k] >= 0 && ahead[k] < opt.near + opt.safety) ++ahead10;
         else ++ahead_far;
         back_closed += back[k].blocked >= 0.9 * back[k].directions;
-        // The sample's main reason: the most frequent of the three.
-        const int most = std::max({c.blocked, c.band, c.unclear, c.enclosed});
-        if (c.blocked == most) ++why_blocked;
-        else if (c.enclosed == most) ++why_enclosed;
-        else if (c.band == most) ++why_band;
-        else ++why_unclear;
+        switch (HiddenReason(c)) {  // the sample's main reason
+          case UnseenReason::kHiddenBlocked: ++why_blocked; break;
+          case UnseenReason::kHiddenEnclosed: ++why_enclosed; break;
+          case UnseenReason::kHiddenBand: ++why_band; break;
+          default: ++why_unclear;
+        }
       }
       else if (sh < 0.01) ++lt1;
       else if (sh < 0.05) ++lt5;
@@ -251,9 +245,7 @@ int main(int argc, char** argv) {
           hidden_free += c.free > 0;
           hidden_max_share = std::max(hidden_max_share, c.share);
           hidden_max_free = std::max(hidden_max_free, c.free);
-          const int most = std::max({c.blocked, c.band, c.unclear, c.enclosed});
-          const int main = c.blocked == most ? 2 : c.enclosed == most ? 4 : c.band == most ? 3 : 5;
-          row[4] += c.free == 0 && main == r;
+          row[4] += c.free == 0 && int(HiddenReason(c)) == r;
         }
       }
       std::printf("stage reason vs this check (%d directions, step %.2f m, offset %.3f m): reason: left, free0, "
@@ -265,9 +257,7 @@ int main(int argc, char** argv) {
                   "%.3f%% of the cone)\n", hidden, hidden_free, hidden_max_free, directions, 100 * hidden_max_share);
       // "not framed": from every free position the sample lies above the top edge of every
       // camera direction's frame (the highest pitch + the frame's half height, less the margin).
-      double top = -90;
-      for (float p : vp.pitch_deg) top = std::max(top, double(p));
-      top += std::atan((1 - v.frame_margin) * std::tan(vp.camera.vfov_deg() * M_PI / 360)) * 180 / M_PI;
+      const double top = FrameTopElevationDeg(vp.pitch_deg, vp.camera.vfov_deg(), v.frame_margin);
       size_t nf = 0, nf_above = 0;
       double nf_min = 90;
       for (size_t k = 0; k < left.size(); ++k) {
